@@ -1,0 +1,387 @@
+"""Rollout engines: the one interface through which every algorithm touches an environment.
+
+An engine runs batches of trajectories, either learning (Q-learning on the environment's reward or
+on a reward table R = w·φ) or executing a policy, and returns a :class:`RolloutBatch`: the
+discounted visit counts from which feature expectations follow (eq. 1), the per-trajectory
+performance measure M_τ, boundary crossings and, on request, the full records.
+
+* :class:`QuadrotorEngine` drives the compiled kernel (:mod:`salrl.kernels.quadrotor`).
+* :class:`GymEngine` steps any Gymnasium environment with ``Discrete`` observation and action
+  spaces in plain Python: the path for users' own environments, and for the corridor.
+
+AL (Algorithm 1), SAL (Algorithm 2) and the RL baseline are written against
+:class:`RolloutEngine` only, so they run unchanged on either.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from salrl.data.trajectories import TrajectoryDataset
+from salrl.envs.quadrotor import QuadrotorConfig
+from salrl.rl.features import discounted_counts
+from salrl.rl.measures import Return, TrackingError, TrajectoryMeasure
+from salrl.rl.policies import Policy
+from salrl.rl.qlearning import QLearner
+
+__all__ = ["RolloutBatch", "RolloutEngine", "QuadrotorEngine", "GymEngine"]
+
+
+@dataclass(frozen=True, eq=False)
+class RolloutBatch:
+    """What a batch of trajectories leaves behind."""
+
+    initial_states: np.ndarray
+    """(n,) first state of each trajectory."""
+    measure: np.ndarray
+    """(n,) the engine's performance measure M_τ of each trajectory (eq. 10 for the quadrotor)."""
+    crossings: np.ndarray
+    """(n,) number of steps that left the environment's range (0 where that is not defined)."""
+    counts: np.ndarray
+    """(n_states, n_actions) Σ_τ Σ_t γ^t [s_t = s, a_t = a] over the batch."""
+    trajectories: TrajectoryDataset | None = None
+    """The full records, when asked for."""
+
+    @property
+    def n(self) -> int:
+        return int(self.initial_states.shape[0])
+
+    @property
+    def performance(self) -> float:
+        """M(𝒯) of eq. 9: the mean of M_τ over the batch."""
+        return float(self.measure.mean())
+
+
+class RolloutEngine(abc.ABC):
+    """Runs trajectories of one environment for the tabular learners."""
+
+    env_id: str
+    n_states: int
+    n_actions: int
+    horizon: int
+    gamma: float
+    measure_fn: TrajectoryMeasure
+    """The measure reported as :attr:`RolloutBatch.measure`."""
+
+    @property
+    @abc.abstractmethod
+    def initial_states(self) -> np.ndarray:
+        """𝒮_0: the initial states evaluations start from (one trajectory each, SEED-NOTES 20)."""
+
+    @abc.abstractmethod
+    def env_config(self) -> dict[str, Any]:
+        """The environment configuration recorded with every dataset this engine produces."""
+
+    def sample_start_states(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` initial states drawn uniformly from 𝒮_0 (training trajectories, SEED-NOTES 11)."""
+        return self.initial_states[rng.integers(0, self.initial_states.shape[0], n)]
+
+    @abc.abstractmethod
+    def learn(
+        self, learner: QLearner, start_states: np.ndarray, rng: np.random.Generator,
+        reward: np.ndarray | None = None, record: bool = False,
+    ) -> RolloutBatch:
+        """ε-greedy Q-learning along one trajectory per start state, updating ``learner`` in place.
+
+        ``reward`` is an (n_states, n_actions) table R(s, a) (AL/SAL); ``None`` means the
+        environment's own reward (the RL baseline).
+        """
+
+    @abc.abstractmethod
+    def execute(
+        self, policy: Policy, start_states: np.ndarray, rng: np.random.Generator,
+        epsilon: float = 0.0, record: bool = False,
+    ) -> RolloutBatch:
+        """Execute ``policy`` from each start state; with probability ``epsilon`` a uniformly random
+        action replaces the policy's (stochastic policy execution, Section IV.B)."""
+
+    # ------------------------------------------------------------------ shared checks
+    def check_reward(self, reward: np.ndarray | None) -> np.ndarray | None:
+        if reward is None:
+            return None
+        reward = np.asarray(reward, dtype=np.float64)
+        if reward.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"reward table has shape {reward.shape}, expected {(self.n_states, self.n_actions)}")
+        if not np.all(np.isfinite(reward)):
+            raise ValueError("reward table contains NaN or infinity")
+        return np.ascontiguousarray(reward)
+
+    def check_policy(self, policy: Policy, epsilon: float) -> None:
+        if not isinstance(policy, Policy):
+            raise TypeError(f"expected a Policy, got {type(policy).__name__}")
+        if policy.probs.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"policy has shape {policy.probs.shape}, expected {(self.n_states, self.n_actions)}")
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"epsilon must lie in [0, 1], got {epsilon!r}")
+
+    def check_learner(self, learner: QLearner) -> None:
+        if learner.q.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"Q-table has shape {learner.q.shape}, expected {(self.n_states, self.n_actions)}")
+        if abs(learner.config.gamma - self.gamma) > 0.0:
+            raise ValueError(
+                f"the learner's γ = {learner.config.gamma} differs from the engine's γ = {self.gamma} "
+                "used for feature expectations"
+            )
+
+    def check_starts(self, start_states: np.ndarray) -> np.ndarray:
+        starts = np.asarray(start_states, dtype=np.int64)
+        if starts.ndim != 1:
+            raise ValueError("start states must be a 1-d array")
+        if starts.size and (starts.min() < 0 or starts.max() >= self.n_states):
+            raise ValueError(f"start states outside [0, {self.n_states - 1}]")
+        return starts
+
+
+class QuadrotorEngine(RolloutEngine):
+    """The quadrotor through the compiled kernel (Section V.A)."""
+
+    env_id = "salrl/Quadrotor1D-v0"
+
+    def __init__(self, config: QuadrotorConfig | None = None, gamma: float = 0.9):
+        self.config = config or QuadrotorConfig()
+        self.n_states = self.config.n_states
+        self.n_actions = self.config.n_actions
+        self.horizon = self.config.horizon
+        self.gamma = float(gamma)
+        self.measure_fn = TrackingError(self.config.target_z_bin, self.config.n_v_bins)
+        self._params = self.config.kernel_params()
+        self._initial_states = np.arange(self.n_states, dtype=np.int64)
+
+    @property
+    def initial_states(self) -> np.ndarray:
+        return self._initial_states
+
+    def env_config(self) -> dict[str, Any]:
+        return self.config.to_dict()
+
+    def _run(self, mode, starts, rng, record, q, reward, table, cdf, epsilon, learner):
+        from salrl.kernels import quadrotor as kernel  # noqa: PLC0415  (compiles on first use)
+
+        n = starts.shape[0]
+        counts = np.zeros((self.n_states, self.n_actions))
+        measure = np.zeros(n)
+        crossings = np.zeros(n, dtype=np.int32)
+        rows = n if record else 0
+        states = np.zeros((rows, self.horizon), dtype=np.int16)
+        actions = np.zeros((rows, self.horizon), dtype=np.int8)
+        rewards = np.zeros((rows, self.horizon), dtype=np.float32)
+        if learner is not None:
+            alpha_table, alpha_min, steps = learner.config.alpha_table(), learner.config.alpha_min, learner.steps
+        else:
+            alpha_table, alpha_min, steps = np.zeros(1), 0.0, 0
+        new_steps = kernel.rollouts(
+            self._params, starts, self.horizon, mode, q, reward, table, cdf, float(epsilon), self.gamma,
+            alpha_table, alpha_min, steps, rng, counts, measure, crossings, states, actions, rewards,
+        )
+        if learner is not None:
+            learner.steps = int(new_steps)
+        dataset = None
+        if record:
+            dataset = TrajectoryDataset(
+                states=states, actions=actions, lengths=np.full(n, self.horizon, dtype=np.int32),
+                env_id=self.env_id, env_config=self.env_config(), n_states=self.n_states,
+                n_actions=self.n_actions, rewards=rewards,
+            )
+        return RolloutBatch(starts, measure, crossings, counts, dataset)
+
+    def learn(self, learner, start_states, rng, reward=None, record=False):
+        from salrl.kernels.quadrotor import MODE_LEARN_HANDCRAFTED, MODE_LEARN_TABLE  # noqa: PLC0415
+
+        self.check_learner(learner)
+        starts = self.check_starts(start_states)
+        reward = self.check_reward(reward)
+        mode = MODE_LEARN_HANDCRAFTED if reward is None else MODE_LEARN_TABLE
+        if reward is None:
+            reward = np.zeros((self.n_states, self.n_actions))
+        if not learner.q.flags.c_contiguous or learner.q.dtype != np.float64:
+            learner.q = np.ascontiguousarray(learner.q, dtype=np.float64)
+        return self._run(mode, starts, rng, record, learner.q, reward,
+                         np.zeros(self.n_states, dtype=np.int64), np.zeros((self.n_states, self.n_actions)),
+                         learner.config.epsilon, learner)
+
+    def execute(self, policy, start_states, rng, epsilon=0.0, record=False):
+        from salrl.kernels.quadrotor import MODE_EXECUTE_STOCHASTIC, MODE_EXECUTE_TABLE  # noqa: PLC0415
+
+        self.check_policy(policy, epsilon)
+        starts = self.check_starts(start_states)
+        dummy = np.zeros((self.n_states, self.n_actions))
+        if policy.is_deterministic:
+            return self._run(MODE_EXECUTE_TABLE, starts, rng, record, dummy, dummy,
+                             policy.actions.astype(np.int64), dummy, epsilon, None)
+        return self._run(MODE_EXECUTE_STOCHASTIC, starts, rng, record, dummy, dummy,
+                         np.zeros(self.n_states, dtype=np.int64), policy.cdf(), epsilon, None)
+
+
+class GymEngine(RolloutEngine):
+    """Any Gymnasium environment with ``Discrete`` observation and action spaces, in plain Python.
+
+    Parameters
+    ----------
+    env:
+        The environment, or a zero-argument factory for it.
+    horizon:
+        Steps per trajectory at most. A trajectory ends earlier when the environment terminates
+        (Q-learning does not bootstrap there) or truncates (it does, a time limit not being a
+        terminal state).
+    initial_states:
+        𝒮_0. Defaults to every state when ``start`` can place the agent, else to the state the
+        environment resets to.
+    start:
+        How a trajectory is put in a chosen start state: ``"options"`` passes
+        ``reset(options={"state": s})`` (the package's own environments), ``"toy_text"`` sets
+        ``env.unwrapped.s`` after reset (Gymnasium's FrozenLake, CliffWalking, Taxi), ``None``
+        leaves the start to the environment.
+    measure:
+        The trajectory measure M_τ reported per trajectory; the (higher-is-better) return by
+        default.
+    left_range_key:
+        ``info`` key counted as a boundary crossing, if the environment reports one.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env | Callable[[], gym.Env],
+        horizon: int,
+        gamma: float = 0.9,
+        initial_states: np.ndarray | None = None,
+        start: str | None = "options",
+        measure: TrajectoryMeasure | None = None,
+        env_id: str | None = None,
+        env_config: dict[str, Any] | None = None,
+        left_range_key: str = "left_range",
+    ):
+        self.env = env() if callable(env) and not isinstance(env, gym.Env) else env
+        if not isinstance(self.env.observation_space, gym.spaces.Discrete) or not isinstance(
+            self.env.action_space, gym.spaces.Discrete
+        ):
+            raise ValueError("GymEngine needs Discrete observation and action spaces")
+        if start not in ("options", "toy_text", None):
+            raise ValueError(f"start must be 'options', 'toy_text' or None, got {start!r}")
+        if not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
+        if not 0.0 <= gamma < 1.0:
+            raise ValueError(f"gamma must lie in [0, 1), got {gamma!r}")
+        self.n_states = int(self.env.observation_space.n)
+        self.n_actions = int(self.env.action_space.n)
+        self.horizon = int(horizon)
+        self.gamma = float(gamma)
+        self.start = start
+        self.measure_fn = measure or Return()
+        spec = getattr(self.env, "spec", None)
+        self.env_id = env_id or (spec.id if spec is not None else type(self.env.unwrapped).__name__)
+        self._env_config = dict(env_config) if env_config is not None else self._default_env_config()
+        self.left_range_key = left_range_key
+        if initial_states is None:
+            if start is None:
+                obs, _ = self.env.reset(seed=0)
+                initial_states = np.array([int(obs)])
+            else:
+                initial_states = np.arange(self.n_states)
+        self._initial_states = self.check_starts(initial_states)
+        self._seeded = False
+
+    def _default_env_config(self) -> dict[str, Any]:
+        config = getattr(self.env.unwrapped, "config", None)
+        if config is not None and hasattr(config, "to_dict"):
+            return config.to_dict()
+        spec = getattr(self.env, "spec", None)
+        return dict(spec.kwargs) if spec is not None else {}
+
+    @property
+    def initial_states(self) -> np.ndarray:
+        return self._initial_states
+
+    def env_config(self) -> dict[str, Any]:
+        return dict(self._env_config)
+
+    def _reset(self, state: int, rng: np.random.Generator) -> int:
+        # Every reset is seeded from ``rng``, so the environment's own randomness is determined by it.
+        seed = int(rng.integers(0, 2**31 - 1))
+        if self.start == "options":
+            obs, _ = self.env.reset(seed=seed, options={"state": int(state)})
+        else:
+            obs, _ = self.env.reset(seed=seed)
+            if self.start == "toy_text":
+                self.env.unwrapped.s = int(state)
+                obs = int(state)
+        return int(obs)
+
+    def _rollouts(self, starts, rng, record, choose, update):
+        n, horizon = starts.shape[0], self.horizon
+        states = np.zeros((n, horizon), dtype=np.int64)
+        actions = np.zeros((n, horizon), dtype=np.int64)
+        rewards = np.zeros((n, horizon), dtype=np.float64)
+        lengths = np.zeros(n, dtype=np.int64)
+        crossings = np.zeros(n, dtype=np.int32)
+        for i, start in enumerate(starts):
+            s = self._reset(int(start), rng)
+            for t in range(horizon):
+                a = choose(s)
+                s1, r, terminated, truncated, info = self.env.step(a)
+                s1 = int(s1)
+                states[i, t], actions[i, t], rewards[i, t] = s, a, r
+                crossings[i] += bool(info.get(self.left_range_key, False))
+                update(s, a, float(r), s1, terminated)
+                s = s1
+                if terminated or truncated:
+                    break
+            lengths[i] = t + 1
+        counts = discounted_counts(states, actions, self.gamma, self.n_states, self.n_actions, lengths)
+        measure = self.measure_fn(states, actions, rewards, lengths)
+        dataset = None
+        if record:
+            dataset = TrajectoryDataset(
+                states=states, actions=actions, lengths=lengths, env_id=self.env_id,
+                env_config=self.env_config(), n_states=self.n_states, n_actions=self.n_actions,
+                rewards=rewards,
+            )
+        return RolloutBatch(starts, measure, crossings, counts, dataset)
+
+    def learn(self, learner, start_states, rng, reward=None, record=False):
+        from salrl.kernels.quadrotor import greedy_action, uniform_int  # noqa: PLC0415
+
+        self.check_learner(learner)
+        starts = self.check_starts(start_states)
+        reward = self.check_reward(reward)
+        q, config = learner.q, learner.config
+        alpha_table = config.alpha_table()
+        greedy, uniform = greedy_action.py_func, uniform_int.py_func
+
+        def choose(s: int) -> int:
+            if config.epsilon > 0.0 and rng.random() < config.epsilon:
+                return int(uniform(rng, self.n_actions))
+            return int(greedy(q, s, rng))
+
+        def update(s: int, a: int, r: float, s1: int, terminated: bool) -> None:
+            learner.steps += 1
+            t = learner.steps
+            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else config.alpha_min
+            target = (reward[s, a] if reward is not None else r) + (0.0 if terminated else self.gamma * q[s1].max())
+            q[s, a] += alpha * (target - q[s, a])
+
+        return self._rollouts(starts, rng, record, choose, update)
+
+    def execute(self, policy, start_states, rng, epsilon=0.0, record=False):
+        from salrl.kernels.quadrotor import uniform_int  # noqa: PLC0415
+
+        self.check_policy(policy, epsilon)
+        starts = self.check_starts(start_states)
+        uniform = uniform_int.py_func
+        cdf = policy.cdf()
+        deterministic = policy.is_deterministic
+        table = policy.actions
+
+        def choose(s: int) -> int:
+            if epsilon > 0.0 and rng.random() < epsilon:
+                return int(uniform(rng, self.n_actions))
+            if deterministic:
+                return int(table[s])
+            return int(min(np.searchsorted(cdf[s], rng.random(), side="right"), self.n_actions - 1))
+
+        return self._rollouts(starts, rng, record, choose, lambda *args: None)

@@ -1,0 +1,96 @@
+"""Tabular Q-learning (Section V.C, eq. 8; SEED-NOTES item 9).
+
+The learner's state is just its Q-table and its step count (which drives the learning-rate
+schedule of eq. 8). The rollout loop that updates it lives in a rollout engine
+(:mod:`salrl.rl.engine`): compiled for the quadrotor, plain Python for any Gymnasium environment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+__all__ = ["QLearningConfig", "QLearner", "alpha_schedule"]
+
+
+@dataclass(frozen=True)
+class QLearningConfig:
+    """Hyper-parameters of tabular Q-learning; defaults are the thesis's quadrotor values."""
+
+    gamma: float = 0.9
+    """Discount factor γ (Section V.C). Also discounts the feature expectations (SEED-NOTES 12)."""
+    alpha0: float = 0.2
+    """Initial learning rate of eq. 8."""
+    alpha_decay: float = 0.99999
+    """Per-step decay of eq. 8."""
+    alpha_min: float = 1e-4
+    """Floor of eq. 8."""
+    epsilon: float = 0.1
+    """ε of ε-greedy exploration (not given by the paper; SEED-NOTES item 9)."""
+    q_init: float = 0.0
+    """Initial value of every Q(s, a)."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.gamma, (int, float)) and 0.0 <= self.gamma < 1.0):
+            raise ValueError(f"Q-learning: gamma must lie in [0, 1), got {self.gamma!r}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"Q-learning: epsilon must lie in [0, 1], got {self.epsilon!r}")
+        if not 0.0 < self.alpha0 <= 1.0:
+            raise ValueError(f"Q-learning: alpha0 must lie in (0, 1], got {self.alpha0!r}")
+        if not 0.0 < self.alpha_decay <= 1.0:
+            raise ValueError(f"Q-learning: alpha_decay must lie in (0, 1], got {self.alpha_decay!r}")
+        if not 0.0 <= self.alpha_min <= self.alpha0:
+            raise ValueError(f"Q-learning: alpha_min must lie in [0, alpha0], got {self.alpha_min!r}")
+        if not math.isfinite(self.q_init):
+            raise ValueError("Q-learning: q_init must be finite")
+
+    def alpha(self, t: int | np.ndarray) -> float | np.ndarray:
+        """Eq. 8: α_t = max(α_min, α0 · decay^(t−1)) for the learner's step t ≥ 1."""
+        return np.maximum(self.alpha_min, self.alpha0 * self.alpha_decay ** (np.asarray(t) - 1.0))
+
+    def alpha_table(self) -> np.ndarray:
+        """Eq. 8 tabulated for t = 1, 2, … until it reaches its floor (shared, read-only)."""
+        return alpha_schedule(self.alpha0, self.alpha_decay, self.alpha_min)
+
+
+#: Longest learning-rate table built; past it the kernels use α_min (or a non-decaying α0).
+_MAX_ALPHA_TABLE = 5_000_000
+
+
+@lru_cache(maxsize=8)
+def alpha_schedule(alpha0: float, decay: float, alpha_min: float) -> np.ndarray:
+    """α_t of eq. 8 for t = 1..n, n the first step at which it reaches α_min (capped at 5 million).
+
+    Tabulating once makes the compiled loop exact (the same ``pow`` as eq. 8) without a ``pow`` per step.
+    """
+    if decay >= 1.0 or alpha0 <= alpha_min:
+        n = 1
+    elif alpha_min <= 0.0:
+        n = _MAX_ALPHA_TABLE
+    else:
+        n = min(_MAX_ALPHA_TABLE, int(math.ceil(math.log(alpha_min / alpha0) / math.log(decay))) + 2)
+    table = np.maximum(alpha_min, alpha0 * decay ** np.arange(n, dtype=np.float64))
+    table.setflags(write=False)
+    return table
+
+
+@dataclass
+class QLearner:
+    """A Q-table and its step count: everything a Q-learning run carries from one call to the next."""
+
+    config: QLearningConfig
+    q: np.ndarray
+    steps: int = 0
+    """Updates made so far; the next update uses α_{steps+1} (eq. 8)."""
+
+    @classmethod
+    def fresh(cls, n_states: int, n_actions: int, config: QLearningConfig | None = None) -> "QLearner":
+        """A new learner: Q = q_init everywhere and a restarted learning rate (SEED-NOTES item 10)."""
+        config = config or QLearningConfig()
+        return cls(config=config, q=np.full((n_states, n_actions), float(config.q_init)))
+
+    def copy(self) -> "QLearner":
+        return QLearner(config=self.config, q=self.q.copy(), steps=self.steps)
