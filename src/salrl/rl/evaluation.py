@@ -15,7 +15,7 @@ from salrl.rl.engine import RolloutBatch, RolloutEngine
 from salrl.rl.features import FeatureMap
 from salrl.rl.policies import Policy, PolicyMixture
 
-__all__ = ["Evaluation", "evaluate", "evaluate_mixture", "feature_expectation"]
+__all__ = ["Evaluation", "evaluate", "evaluate_mixture", "evaluation_of", "feature_expectation"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,18 +37,17 @@ def feature_expectation(batch: RolloutBatch, features: FeatureMap) -> np.ndarray
     return features.expectation(batch.counts, batch.n)
 
 
+def evaluation_of(batch: RolloutBatch, features: FeatureMap) -> Evaluation:
+    """The :class:`Evaluation` of trajectories already run."""
+    return Evaluation(batch.performance, feature_expectation(batch, features), float(batch.crossings.mean()), batch)
+
+
 def evaluate(
     engine: RolloutEngine, policy: Policy, features: FeatureMap, rng: np.random.Generator,
     epsilon: float = 0.0, record: bool = False,
 ) -> Evaluation:
     """Run ``policy`` once from every initial state (greedily unless ``epsilon`` > 0)."""
-    batch = engine.execute(policy, engine.initial_states, rng, epsilon=epsilon, record=record)
-    return Evaluation(
-        performance=batch.performance,
-        mu=feature_expectation(batch, features),
-        crossings=float(batch.crossings.mean()),
-        batch=batch,
-    )
+    return evaluation_of(engine.execute(policy, engine.initial_states, rng, epsilon=epsilon, record=record), features)
 
 
 def evaluate_mixture(

@@ -1,0 +1,231 @@
+"""Apprenticeship learning by the projection method: Algorithm 1 of the seed (after Abbeel & Ng).
+
+``run_apprenticeship`` reads like the pseudocode::
+
+    π_0 random; μ̄_0 = μ_0                                   (Algorithm 1, lines 1-2)
+    for i = 1..N:
+        w = μ_D − μ̄_{i−1}                                     (line 7; SEED-NOTES 13)
+        π_i = RL on R = wᵀφ                                    (line 8; a fresh learner, SEED-NOTES 10)
+        μ_i = μ(π_i)                                           (line 9)
+        λ_i = eq. 4.1;  μ̄_i = λ_i μ_i + (1 − λ_i) μ̄_{i−1}     (lines 10-11)
+
+and reports, each iteration, AL-RL (π_i), AL-Proj (ρ_i of eq. 2) and AL-PFP (π̂_i of eq. 4 with
+κ = λ). The pieces shared with SAL (Algorithm 2) live here too: training one iteration's policy
+and evaluating the three policies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
+from salrl.al.projection import fuse_policies, mixture_weights, projection_sequence
+from salrl.data.trajectories import TrajectoryDataset
+from salrl.rl.engine import RolloutBatch, RolloutEngine
+from salrl.rl.evaluation import Evaluation, evaluate, evaluate_mixture, feature_expectation
+from salrl.rl.features import FeatureMap, discounted_counts
+from salrl.rl.policies import Policy, PolicyMixture
+from salrl.rl.qlearning import QLearner, QLearningConfig
+
+__all__ = ["ALConfig", "run_apprenticeship", "demonstration_mu", "check_demonstration"]
+
+#: Called after every iteration with the new record (progress displays, logging).
+IterationCallback = Callable[[IterationRecord], None]
+
+
+@dataclass(frozen=True)
+class ALConfig:
+    """Algorithm 1's settings; defaults are the seed's quadrotor experiment (Section V)."""
+
+    iterations: int = 20
+    """Iterations run (SEED-NOTES 13: a fixed number replaces the printed stopping test)."""
+    train_trajectories: int = 1000
+    """Training trajectories of the RL inside one iteration (Section V.C; random initial states)."""
+    qlearning: QLearningConfig = field(default_factory=QLearningConfig)
+    """The RL algorithm inside the loop (Section V.C)."""
+    warm_start: bool = False
+    """Carry Q and the learning-rate schedule across iterations instead of computing π_i afresh (SEED-NOTES 10)."""
+    lambda_mode: Literal["clip", "raw"] = "clip"
+    """Move μ̄ with the clipped (default) or the raw λ (SEED-NOTES 14)."""
+    tolerance: float | None = None
+    """Stop early once ‖μ_D − μ̄_i‖ ≤ tolerance (the e of Algorithm 1); None: never."""
+    mixture_evaluation: Literal["expected", "sampled"] = "expected"
+    """AL-Proj's performance: the expectation Σ p_j M(π_j), or executed by sampling (SEED-NOTES 16)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.iterations, int) or self.iterations < 0:
+            raise ValueError(f"iterations must be a non-negative integer, got {self.iterations!r}")
+        if not isinstance(self.train_trajectories, int) or self.train_trajectories < 1:
+            raise ValueError(f"train_trajectories must be a positive integer, got {self.train_trajectories!r}")
+        if self.lambda_mode not in ("clip", "raw"):
+            raise ValueError(f"lambda_mode must be 'clip' or 'raw', got {self.lambda_mode!r}")
+        if self.tolerance is not None and not self.tolerance >= 0:
+            raise ValueError(f"tolerance must be non-negative, got {self.tolerance!r}")
+        if self.mixture_evaluation not in ("expected", "sampled"):
+            raise ValueError(f"mixture_evaluation must be 'expected' or 'sampled', got {self.mixture_evaluation!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# ---------------------------------------------------------------------- demonstrations
+def check_demonstration(demo: TrajectoryDataset, engine: RolloutEngine) -> None:
+    """Refuse a demonstration recorded on another environment or configuration."""
+    if not isinstance(demo, TrajectoryDataset):
+        raise TypeError(f"expected a TrajectoryDataset, got {type(demo).__name__}")
+    if demo.env_id != engine.env_id:
+        raise ValueError(f"demonstration was recorded on {demo.env_id!r}, but the engine runs {engine.env_id!r}")
+    if (demo.n_states, demo.n_actions) != (engine.n_states, engine.n_actions):
+        raise ValueError(
+            f"demonstration has {demo.n_states} states × {demo.n_actions} actions, the environment "
+            f"{engine.n_states} × {engine.n_actions}"
+        )
+    expected = engine.env_config()
+    for key in sorted(set(expected) | set(demo.env_config)):
+        if demo.env_config.get(key) != expected.get(key):
+            raise ValueError(
+                f"demonstration's environment configuration differs at {key!r}: file has "
+                f"{demo.env_config.get(key)!r}, the environment in use has {expected.get(key)!r}"
+            )
+
+
+def demonstration_mu(demo: TrajectoryDataset, features: FeatureMap, gamma: float) -> np.ndarray:
+    """μ_D of 𝒯_D (eq. 2.14 / the μ(𝒯) definition of Section II)."""
+    counts = discounted_counts(demo.states, demo.actions, gamma, features.n_states, features.n_actions, demo.lengths)
+    return features.expectation(counts, demo.n_trajectories)
+
+
+def check_features(features: FeatureMap, engine: RolloutEngine) -> None:
+    if (features.n_states, features.n_actions) != (engine.n_states, engine.n_actions):
+        raise ValueError(
+            f"feature map is for {features.n_states} states × {features.n_actions} actions, the environment "
+            f"has {engine.n_states} × {engine.n_actions}"
+        )
+
+
+# ---------------------------------------------------------------------- shared loop pieces
+def train_iteration_policy(
+    engine: RolloutEngine, features: FeatureMap, w: np.ndarray, previous: QLearner | None,
+    config: ALConfig, rng: np.random.Generator, record: bool = False,
+) -> tuple[Policy, QLearner, RolloutBatch]:
+    """"Compute the optimal policy π_i with the RL algorithm when R = wᵀφ" (Algorithm 1 line 8, Algorithm 2).
+
+    A fresh Q-table and learning rate unless ``config.warm_start``; ``train_trajectories`` start
+    states drawn uniformly from 𝒮_0; π_i is the greedy policy of the learned Q (random ties).
+    """
+    reward = features.reward_table(w)
+    if config.warm_start and previous is not None:
+        learner = previous
+    else:
+        learner = QLearner.fresh(engine.n_states, engine.n_actions, config.qlearning)
+    starts = engine.sample_start_states(config.train_trajectories, rng)
+    batch = engine.learn(learner, starts, rng, reward=reward, record=record)
+    return Policy.greedy(learner.q, rng), learner, batch
+
+
+class PolicyBook:
+    """π_0..π_i with their greedy diagnostic evaluations, for ρ_i and π̂_i."""
+
+    def __init__(self, engine: RolloutEngine, features: FeatureMap, config: ALConfig):
+        self.engine, self.features, self.config = engine, features, config
+        self.tables: list[np.ndarray] = []
+        self.evaluations: list[Evaluation] = []
+
+    def add(self, policy: Policy, evaluation: Evaluation) -> None:
+        self.tables.append(policy.actions.astype(np.int64))
+        self.evaluations.append(evaluation)
+
+    def reports(
+        self, coefficients: np.ndarray, demo_mu: np.ndarray, target_mu: np.ndarray, rng: np.random.Generator,
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, PolicyReport]]:
+        """Evaluate π_i, ρ_i (eq. 2) and π̂_i (eq. 4) for the current coefficients κ_1..κ_i."""
+        p = mixture_weights(coefficients)
+        fused = fuse_policies(np.stack(self.tables), coefficients, self.engine.n_actions)
+        rl_eval = self.evaluations[-1]
+        if self.config.mixture_evaluation == "sampled":
+            mixture = PolicyMixture(tuple(Policy.from_actions(t, self.engine.n_actions) for t in self.tables), p)
+            proj_eval = evaluate_mixture(self.evaluations, p, mixture, self.engine, self.features, rng, sample=True)
+        else:
+            proj_eval = evaluate_mixture(self.evaluations, p)
+        pfp_eval = evaluate(self.engine, Policy.from_actions(fused, self.engine.n_actions), self.features, rng)
+
+        def report(e: Evaluation) -> PolicyReport:
+            return PolicyReport(
+                performance=e.performance,
+                fe_distance=float(np.linalg.norm(e.mu - demo_mu)),
+                fe_distance_buffer=float(np.linalg.norm(e.mu - target_mu)),
+                crossings=e.crossings,
+            )
+
+        return p, fused, {"rl": report(rl_eval), "proj": report(proj_eval), "pfp": report(pfp_eval)}
+
+
+# ---------------------------------------------------------------------- Algorithm 1
+def run_apprenticeship(
+    engine: RolloutEngine,
+    features: FeatureMap,
+    demonstration: TrajectoryDataset | np.ndarray,
+    rng: np.random.Generator,
+    config: ALConfig | None = None,
+    callback: IterationCallback | None = None,
+) -> ApprenticeshipResult:
+    """Run Algorithm 1 (projection method) and report AL-RL, AL-Proj and AL-PFP every iteration.
+
+    ``demonstration`` is 𝒯_D (checked against the engine's environment) or directly μ_D.
+    """
+    config = config or ALConfig()
+    check_features(features, engine)
+    if isinstance(demonstration, TrajectoryDataset):
+        check_demonstration(demonstration, engine)
+        demo_mu = demonstration_mu(demonstration, features, engine.gamma)
+    else:
+        demo_mu = np.asarray(demonstration, dtype=np.float64)
+        if demo_mu.shape != (features.dim,) or not np.all(np.isfinite(demo_mu)):
+            raise ValueError(f"μ_D must be a finite vector of length {features.dim}, got shape {demo_mu.shape}")
+
+    book = PolicyBook(engine, features, config)
+    # Lines 1-2: a random π_0, its feature expectation μ_0 (one trajectory per initial state), μ̄_0 = μ_0.
+    policy = Policy.random_deterministic(engine.n_states, engine.n_actions, rng)
+    evaluation = evaluate(engine, policy, features, rng)
+    book.add(policy, evaluation)
+    mus = [evaluation.mu]
+    trajectories = engine.initial_states.shape[0]
+    nan_w = np.full(features.dim, np.nan)
+    report0 = PolicyReport(evaluation.performance, float(np.linalg.norm(evaluation.mu - demo_mu)),
+                           float(np.linalg.norm(evaluation.mu - demo_mu)), evaluation.crossings)
+    history = [IterationRecord(
+        iteration=0, trajectories=trajectories, w=nan_w, mu=evaluation.mu, mu_bar=evaluation.mu,
+        target_mu=demo_mu, lambda_raw=np.nan, lambda_clipped=np.nan, coefficients_raw=np.empty(0),
+        mixture=np.ones(1), policy=book.tables[0], fused=book.tables[0],
+        reports={"rl": report0, "proj": report0, "pfp": report0},
+    )]
+    if callback:
+        callback(history[0])
+    learner = None
+    mu_bar = evaluation.mu
+    for i in range(1, config.iterations + 1):
+        w = demo_mu - mu_bar                                                     # line 7
+        policy, learner, _ = train_iteration_policy(engine, features, w, learner, config, rng)  # line 8
+        evaluation = evaluate(engine, policy, features, rng)                     # line 9
+        book.add(policy, evaluation)
+        mus.append(evaluation.mu)
+        trajectories += config.train_trajectories + engine.initial_states.shape[0]
+        seq = projection_sequence(np.stack(mus), demo_mu, config.lambda_mode)    # lines 10-11
+        mu_bar = seq.mu_bar[-1]
+        p, fused, reports = book.reports(seq.clipped, demo_mu, demo_mu, rng)
+        history.append(IterationRecord(
+            iteration=i, trajectories=trajectories, w=w, mu=evaluation.mu, mu_bar=mu_bar, target_mu=demo_mu,
+            lambda_raw=float(seq.raw[-1]), lambda_clipped=float(seq.clipped[-1]), coefficients_raw=seq.raw,
+            mixture=p, policy=book.tables[-1], fused=fused, reports=reports,
+        ))
+        if callback:
+            callback(history[-1])
+        if config.tolerance is not None and np.linalg.norm(demo_mu - mu_bar) <= config.tolerance:
+            break
+    return ApprenticeshipResult(algorithm="al", demo_mu=demo_mu, history=history,
+                                config=config.to_dict(), n_actions=engine.n_actions)
