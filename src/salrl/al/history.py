@@ -153,10 +153,9 @@ class ApprenticeshipResult:
                 for key in BUFFER_COLUMNS:
                     default = 0 if key == "buffer_replaced" else np.nan
                     cols[key].append(record.buffer.get(key, default))
-        types = {"seed": pa.int64(), "iteration": pa.int64(), "trajectories": pa.int64(),
-                 "kappa_out_of_range": pa.int64(), "buffer_replaced": pa.int64(),
-                 "method": pa.string(), "demo": pa.string()}
-        return pa.table({k: pa.array(v, type=types.get(k, pa.float64())) for k, v in cols.items()})
+        from salrl.experiments.schema import results_table  # noqa: PLC0415
+
+        return results_table(cols)
 
     # ------------------------------------------------------------------ save / load (no pickle)
     def save(self, path: str | os.PathLike) -> Path:

@@ -1,0 +1,141 @@
+"""The quadrotor experiment's configuration (Section V), composed of the components' own configs.
+
+``--set key=value`` addresses its fields directly (``iterations=10``, ``exec_epsilon=0.2``) and the
+nested components with a dotted prefix (``env.physics=fixed-pair``, ``qlearning.epsilon=0.05``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any, Literal, get_type_hints
+
+from salrl.al.apprenticeship import ALConfig
+from salrl.cli._sets import coerce_value
+from salrl.envs.quadrotor import QuadrotorConfig
+from salrl.rl.baseline import BaselineConfig
+from salrl.rl.qlearning import QLearningConfig
+from salrl.sal.algorithm import SALConfig
+
+__all__ = ["QuadrotorExperimentConfig", "apply_overrides", "METHODS", "DEMOS"]
+
+METHODS = ("rl", "al", "sal")
+DEMOS = ("good", "bad")
+
+
+@dataclass(frozen=True)
+class QuadrotorExperimentConfig:
+    """Everything that determines the results of ``salrl reproduce quadrotor`` (but the seeds)."""
+
+    env: QuadrotorConfig = field(default_factory=QuadrotorConfig)
+    """The quadrotor (Tables 1-2, SEED-NOTES 1-5)."""
+    qlearning: QLearningConfig = field(default_factory=QLearningConfig)
+    """Q-learning inside AL/SAL and for the RL baseline (Section V.C)."""
+    iterations: int = 20
+    """AL/SAL iterations and RL phases (Figures 5-7)."""
+    train_trajectories: int = 1000
+    """RL training trajectories per AL/SAL iteration; the RL baseline gets this + 231 per phase."""
+    demo_trajectories: int = 2000
+    """Trajectories per demonstration (Section V.B)."""
+    pd_reading: Literal["literal", "deviation"] = "literal"
+    """How eq. 7's v_target picks an action (SEED-NOTES 6)."""
+    pd_tie_action: int = 0
+    """Action of the PD at an exact tie (SEED-NOTES 6)."""
+    warm_start: bool = False
+    """Carry Q across AL/SAL iterations (SEED-NOTES 10)."""
+    lambda_mode: Literal["clip", "raw"] = "clip"
+    """Move μ̄ with the clipped or the raw λ/κ (SEED-NOTES 14)."""
+    mixture_evaluation: Literal["expected", "sampled"] = "expected"
+    """AL-Proj/SAL-Proj performance as an expectation or sampled (SEED-NOTES 16)."""
+    exec_epsilon: float = 0.1
+    """SAL's stochastic policy execution (SEED-NOTES 19)."""
+    buffer_init: Literal["demo", "random", "union"] = "demo"
+    """What fills SAL's buffer at the start (SEED-NOTES 17)."""
+    buffer_size: int = 1
+    """SAL buffer trajectories per initial state (SEED-NOTES 18)."""
+    trace_start_state: int = 38
+    """Initial state of the time traces of Figures 3-4 (Z·11 + Ż; 38 is Z = 3, Ż = 5: z ≈ −2.0 m, at rest)."""
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "train_trajectories", "demo_trajectories", "buffer_size"):
+            value = getattr(self, name)
+            minimum = 0 if name == "iterations" else 1
+            if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+                raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        if not 0 <= self.trace_start_state < self.env.n_states:
+            raise ValueError(f"trace_start_state must lie in [0, {self.env.n_states - 1}], got {self.trace_start_state}")
+        # Build the component configs once so that their own validation runs now.
+        self.sal_config()
+        self.baseline_config()
+
+    @property
+    def eval_trajectories(self) -> int:
+        return self.env.n_states
+
+    def _loop_settings(self) -> dict[str, Any]:
+        return dict(iterations=self.iterations, train_trajectories=self.train_trajectories,
+                    qlearning=self.qlearning, warm_start=self.warm_start, lambda_mode=self.lambda_mode,
+                    mixture_evaluation=self.mixture_evaluation)
+
+    def al_config(self) -> ALConfig:
+        return ALConfig(**self._loop_settings())
+
+    def sal_config(self) -> SALConfig:
+        return SALConfig(**self._loop_settings(), exec_epsilon=self.exec_epsilon,
+                         buffer_init=self.buffer_init, buffer_size=self.buffer_size)
+
+    def baseline_config(self) -> BaselineConfig:
+        return BaselineConfig(phases=self.iterations,
+                              trajectories_per_phase=self.train_trajectories + self.eval_trajectories,
+                              qlearning=self.qlearning)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["env"] = self.env.to_dict()
+        out["qlearning"] = dataclasses.asdict(self.qlearning)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "QuadrotorExperimentConfig":
+        data = dict(data)
+        env = QuadrotorConfig.from_dict(data.pop("env", {}))
+        qlearning = QLearningConfig(**data.pop("qlearning", {}))
+        return cls(env=env, qlearning=qlearning, **data)
+
+    @classmethod
+    def quick(cls) -> "QuadrotorExperimentConfig":
+        """A small budget for a first look (``--quick``): 5 iterations of 300 training trajectories."""
+        return cls(iterations=5, train_trajectories=300)
+
+
+_NESTED = {"env": QuadrotorConfig, "qlearning": QLearningConfig}
+
+
+def apply_overrides(config: QuadrotorExperimentConfig, pairs: Iterable[str] | None) -> QuadrotorExperimentConfig:
+    """``config`` with ``--set key=value`` overrides; unknown keys and bad values are named."""
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {name: {} for name in _NESTED}
+    top_fields = {f.name for f in dataclasses.fields(config)} - set(_NESTED)
+    hints = get_type_hints(type(config))
+    for pair in pairs or ():
+        key, sep, text = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set {pair!r}: expected key=value")
+        prefix, dot, name = key.partition(".")
+        if dot and prefix in _NESTED:
+            cls = _NESTED[prefix]
+            fields = {f.name for f in dataclasses.fields(cls)}
+            if name not in fields:
+                raise ValueError(f"--set {key}: unknown key; {prefix}.* keys are {', '.join(sorted(fields))}")
+            nested[prefix][name] = coerce_value(text, get_type_hints(cls)[name], f"--set {key}")
+        elif key in top_fields:
+            top[key] = coerce_value(text, hints[key], f"--set {key}")
+        else:
+            valid = sorted(top_fields) + [f"{p}.<field>" for p in _NESTED]
+            raise ValueError(f"--set {key}: unknown key; valid keys: {', '.join(valid)}")
+    for prefix, values in nested.items():
+        if values:
+            top[prefix] = dataclasses.replace(getattr(config, prefix), **values)
+    return dataclasses.replace(config, **top)

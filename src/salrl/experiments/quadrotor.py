@@ -1,0 +1,161 @@
+"""The quadrotor experiments of Section VI: RL, AL and SAL with the good and the bad demonstration.
+
+A unit of work is one (method, demonstration, seed) cell; :func:`run_unit` computes it and
+:func:`reproduce_quadrotor` runs all of them through :mod:`salrl.experiments.runner`, then writes
+the manifest and the time traces that the report needs.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+import zlib
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from salrl.al.apprenticeship import run_apprenticeship
+from salrl.data.trajectories import TrajectoryDataset
+from salrl.demos.pd import generate_demonstration, pd_controller
+from salrl.demos.unavoidable import unavoidable_initial_states
+from salrl.experiments.config import DEMOS, METHODS, QuadrotorExperimentConfig
+from salrl.experiments.runner import RunSummary, Unit, UnitResult, run_units
+from salrl.rl.baseline import run_q_learning_baseline
+from salrl.rl.engine import QuadrotorEngine
+from salrl.rl.evaluation import evaluate
+from salrl.rl.features import OneHotFeatures
+from salrl.rl.traces import time_trace
+from salrl.sal.algorithm import run_sal
+from salrl.utils import atomic_write_bytes, atomic_write_npz
+
+__all__ = ["experiment_units", "run_unit", "demonstration", "reproduce_quadrotor"]
+
+
+def experiment_units(config: QuadrotorExperimentConfig, seeds: int, methods=METHODS, demos=DEMOS) -> list[Unit]:
+    """The units of the experiment: rl once per seed (no demonstration), al and sal per demonstration."""
+    units = []
+    for method in methods:
+        for demo in (("none",) if method == "rl" else demos):
+            units.extend(Unit(method, demo, s) for s in range(seeds))
+    return units
+
+
+def demonstration(config: QuadrotorExperimentConfig, name: str, base_seed: int) -> TrajectoryDataset:
+    """The good or bad demonstration: one per base seed, shared by all seeds of a run (as in the seed's Figures 5-7)."""
+    seed = np.random.SeedSequence(base_seed, spawn_key=(zlib.crc32(b"demonstration"), zlib.crc32(name.encode())))
+    controller = pd_controller(name, reading=config.pd_reading, tie_action=config.pd_tie_action)
+    return generate_demonstration(controller, np.random.default_rng(seed), config.env, config.demo_trajectories)
+
+
+def run_unit(unit: Unit, config_dict: Mapping[str, Any], seed_sequence: np.random.SeedSequence) -> UnitResult:
+    """Compute one (method, demo, seed) unit: its long-format rows and its final policies."""
+    config = QuadrotorExperimentConfig.from_dict(dict(config_dict["experiment"]))
+    rng = np.random.default_rng(seed_sequence)
+    engine = QuadrotorEngine(config.env, gamma=config.qlearning.gamma)
+    features = OneHotFeatures(engine.n_states, engine.n_actions)
+    if unit.method == "rl":
+        result = run_q_learning_baseline(engine, features, rng, config.baseline_config())
+        return UnitResult(rows=result.to_table(unit.seed_index),
+                          arrays={"rl_policy": result.policy.actions, "q": result.q})
+    demo = demonstration(config, unit.demo, int(config_dict["base_seed"]))
+    if unit.method == "al":
+        result = run_apprenticeship(engine, features, demo, rng, config.al_config())
+    elif unit.method == "sal":
+        result = run_sal(engine, features, demo, rng, config.sal_config())
+    else:
+        raise ValueError(f"unknown method {unit.method!r}")
+    final = result.final
+    return UnitResult(
+        rows=result.to_table(unit.demo, unit.seed_index),
+        arrays={"rl_policy": final.policy, "pfp_policy": final.fused, "w": final.w,
+                "mixture": final.mixture, "policies": np.stack([r.policy for r in result.history])},
+    )
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in ("salrl", "numpy", "numba", "gymnasium", "scipy", "cvxpy", "matplotlib", "pyarrow"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _traces(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, units: list[Unit]) -> Path:
+    """Figures 3-4: z(t), ż(t) of the demonstrators and of seed 0's final AL-PFP and SAL policies."""
+    from salrl.experiments.runner import load_unit_arrays  # noqa: PLC0415
+    from salrl.rl.policies import Policy  # noqa: PLC0415
+
+    policies: dict[str, Policy] = {}
+    for name in DEMOS:
+        policies[f"demo-{name}"] = pd_controller(name, config.pd_reading, config.pd_tie_action).policy(config.env)
+    for unit in units:
+        if unit.seed_index == 0 and unit.method in ("al", "sal"):
+            arrays = load_unit_arrays(out_dir, unit)
+            label = "al-pfp" if unit.method == "al" else "sal"
+            policies[f"{label}-{unit.demo}"] = Policy.from_actions(arrays["pfp_policy"], 2)
+    arrays: dict[str, np.ndarray] = {}
+    for label, policy in policies.items():
+        trace = time_trace(policy, config.trace_start_state, np.random.default_rng(base_seed), config.env)
+        arrays[f"{label}__t_s"], arrays[f"{label}__z_m"] = trace.t_s, trace.z_m
+        arrays[f"{label}__z_dot_m_s"] = trace.z_dot_m_s
+    env = config.env
+    half_z, half_v = env.z_bin_width_m / 2, env.v_bin_width_m_s / 2
+    z_c = env.z_range_m[0] + (env.target_z_bin + 0.5) * env.z_bin_width_m
+    v_c = env.v_range_m_s[0] + (env.target_v_bin + 0.5) * env.v_bin_width_m_s
+    arrays["target_z_band"] = np.array([z_c - half_z, z_c + half_z])
+    arrays["target_z_dot_band"] = np.array([v_c - half_v, v_c + half_v])
+    arrays["start_state"] = np.array(config.trace_start_state)
+    return atomic_write_npz(out_dir / "traces.npz", arrays)
+
+
+def demonstration_summary(config: QuadrotorExperimentConfig, base_seed: int) -> dict[str, dict[str, float]]:
+    """Each demonstration's performance by the evaluation protocol and over its own trajectories."""
+    engine = QuadrotorEngine(config.env, gamma=config.qlearning.gamma)
+    features = OneHotFeatures(engine.n_states, engine.n_actions)
+    out = {}
+    for name in DEMOS:
+        controller = pd_controller(name, config.pd_reading, config.pd_tie_action)
+        ev = evaluate(engine, controller.policy(config.env), features, np.random.default_rng(base_seed))
+        demo = demonstration(config, name, base_seed)
+        measure = engine.measure_fn(demo.states, demo.actions, demo.rewards, demo.lengths)
+        out[name] = {"performance": ev.performance, "crossings": ev.crossings,
+                     "demonstration_performance": float(measure.mean()), "controller": controller.name,
+                     "k_p": controller.k_p, "k_d": controller.k_d}
+    return out
+
+
+def reproduce_quadrotor(
+    out_dir: Path, config: QuadrotorExperimentConfig, seeds: int, *, workers: int = 1, backend: str = "local",
+    scheduler: str | None = None, base_seed: int = 0, force: bool = False, progress: bool = True,
+) -> tuple[RunSummary, dict[str, Any]]:
+    """Run every unit (resumably), then write ``manifest.json`` and ``traces.npz``."""
+    started = time.perf_counter()
+    units = experiment_units(config, seeds)
+    run_config = {"experiment": config.to_dict(), "base_seed": base_seed}
+    summary = run_units(units, run_unit, run_config, out_dir, workers=workers, backend=backend,
+                        scheduler=scheduler, base_seed=base_seed, force=force, progress=progress)
+    traces_path = _traces(out_dir, config, base_seed, units)
+    unavoidable = unavoidable_initial_states(config.env)
+    manifest = {
+        "study": "quadrotor",
+        "config": config.to_dict(),
+        "base_seed": base_seed,
+        "seeds": seeds,
+        "iterations": config.iterations,
+        "units": [u.key for u in units],
+        "demonstrations": demonstration_summary(config, base_seed),
+        "unavoidable_initial_states": int(unavoidable.n_doomed),
+        "versions": _versions(),
+        "timings": {"units_run": summary.units_run, "units_skipped": summary.units_skipped,
+                    "unit_seconds": summary.seconds_per_unit, "total_seconds": time.perf_counter() - started,
+                    "workers": workers, "backend": backend},
+        "files": {"results": "results.parquet", "traces": traces_path.name},
+    }
+    atomic_write_bytes(out_dir / "manifest.json", json.dumps(manifest, indent=2, sort_keys=True).encode())
+    return summary, manifest

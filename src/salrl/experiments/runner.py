@@ -1,0 +1,595 @@
+"""Run many independent units of an experiment, in parallel, resumably, with bit-identical results.
+
+A *unit* is one (method, demonstration, seed index) cell of an experiment. ``run_units`` calls a
+user-supplied ``unit_fn(unit, config, seed_sequence) -> UnitResult`` once per unit, on one of two
+backends, and writes each finished unit to disk as soon as it completes::
+
+    out_dir/
+        run-config.json           canonical JSON of the configuration, its sha256 and the base seed
+        units/<key>.parquet       the unit's long-format rows (one row per iteration, say)
+        units/<key>.npz           the unit's arrays (final policies, ...)
+        results.parquet           every unit's rows, merged and sorted, written once all are done
+
+Guarantees:
+
+* **Determinism.** A unit's randomness comes only from ``Unit.seed(base_seed)``, a
+  ``numpy.random.SeedSequence`` derived from the base seed and the unit's own fields, never from
+  the order in which units run. The same base seed therefore gives bit-identical files whatever
+  the number of workers or the backend.
+* **Resumability.** Every file is written atomically (a temporary file in the same folder, then
+  ``os.replace``) by the parent process, so an interrupted run (Ctrl-C, a crash, a lost node)
+  leaves only complete units behind; running the same command again skips them. A folder that
+  holds results of a *different* configuration is refused (:class:`ConfigMismatchError`) unless
+  ``force=True``.
+* **Failure.** A unit whose function raises stops the run: pending units are cancelled, units
+  already running are allowed to finish and are kept, then :class:`UnitFailedError` names the
+  failing unit (the original exception is its ``__cause__``). Two runs must not share one
+  ``out_dir`` at the same time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import re
+import shutil
+import time
+import uuid
+import zlib
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager, suppress
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, BinaryIO, Literal
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+__all__ = [
+    "ConfigMismatchError",
+    "OutputFolderError",
+    "RunSummary",
+    "Unit",
+    "UnitFailedError",
+    "UnitFn",
+    "UnitResult",
+    "canonical_json",
+    "load_unit_arrays",
+    "run_units",
+]
+
+RUN_CONFIG_NAME = "run-config.json"
+RESULTS_NAME = "results.parquet"
+UNITS_DIRNAME = "units"
+RUN_CONFIG_FORMAT = 1
+
+SORT_COLUMNS = ("method", "demo", "seed", "iteration")
+"""``results.parquet`` is sorted by those of these columns that are present, in this order."""
+
+_NAME_RE = re.compile(r"[A-Za-z0-9]+(?:[._-][A-Za-z0-9]+)*")
+
+
+class ConfigMismatchError(ValueError):
+    """``out_dir`` already holds results of a different configuration (or base seed)."""
+
+
+class OutputFolderError(OSError):
+    """``out_dir`` cannot be created or written to."""
+
+
+class UnitFailedError(RuntimeError):
+    """A unit's function raised; the original exception is the ``__cause__``."""
+
+
+# --------------------------------------------------------------------------------------------
+# Units and their results
+# --------------------------------------------------------------------------------------------
+
+
+def _crc32(text: str) -> int:
+    """A stable 32-bit hash of ``text`` (Python's ``hash()`` is salted per process)."""
+    return zlib.crc32(text.encode("utf-8")) & 0xFFFFFFFF
+
+
+@dataclass(frozen=True, order=True)
+class Unit:
+    """One independent cell of an experiment: a method run on a demonstration with one seed."""
+
+    method: str
+    """Name of the method, e.g. ``"sal"``; letters, digits and single ``.``, ``_``, ``-`` separators."""
+    demo: str
+    """Name of the demonstration set, e.g. ``"bad"``; same alphabet as ``method``."""
+    seed_index: int
+    """Index of the repetition, 0, 1, 2, ...; together with the base seed it fixes the unit's randomness."""
+
+    def __post_init__(self) -> None:
+        for name in ("method", "demo"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not _NAME_RE.fullmatch(value):
+                raise ValueError(
+                    f"unit {name} {value!r} must be letters and digits, optionally joined by single "
+                    "'.', '_' or '-' (it is part of file names and of the unit key)"
+                )
+        if isinstance(self.seed_index, bool) or not isinstance(self.seed_index, (int, np.integer)):
+            raise ValueError(f"seed_index must be an integer, got {self.seed_index!r}")
+        if self.seed_index < 0:
+            raise ValueError(f"seed_index must be non-negative, got {self.seed_index}")
+        object.__setattr__(self, "seed_index", int(self.seed_index))
+
+    @property
+    def key(self) -> str:
+        """Stable, unique, file-name-safe identifier, e.g. ``"sal__bad__s003"``."""
+        return f"{self.method}__{self.demo}__s{self.seed_index:03d}"
+
+    def spawn_key(self) -> tuple[int, int, int]:
+        """The ``SeedSequence`` spawn key: (crc32 of method, crc32 of demo, seed index)."""
+        return (_crc32(self.method), _crc32(self.demo), self.seed_index)
+
+    def seed(self, base_seed: int) -> np.random.SeedSequence:
+        """The unit's ``SeedSequence``: a function of ``base_seed`` and the unit's fields only."""
+        _check_base_seed(base_seed)
+        return np.random.SeedSequence(entropy=int(base_seed), spawn_key=self.spawn_key())
+
+
+@dataclass(frozen=True, eq=False)
+class UnitResult:
+    """What a unit function returns."""
+
+    rows: pa.Table
+    """Long-format rows (e.g. one per iteration). The runner adds ``method``, ``demo`` and
+    ``seed_index`` columns if absent (and checks them if present)."""
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    """Named arrays (e.g. final policies), saved to ``<key>.npz``; no object dtypes."""
+    seconds: float = 0.0
+    """Wall-clock seconds of the unit in its worker; measured and filled in by the runner."""
+
+
+UnitFn = Callable[[Unit, Mapping[str, Any], np.random.SeedSequence], UnitResult]
+"""``unit_fn(unit, config, seed_sequence) -> UnitResult``: a picklable top-level function."""
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What :func:`run_units` did."""
+
+    units_run: int
+    """Units computed by this call."""
+    units_skipped: int
+    """Units found already finished in ``out_dir`` and not recomputed."""
+    seconds_per_unit: dict[str, float]
+    """Worker wall-clock seconds of each unit run by this call, by unit key."""
+    total_seconds: float
+    """Wall-clock seconds of the whole call, merging included."""
+    results_path: Path
+    """The merged ``results.parquet``."""
+
+
+def _execute_unit(
+    unit_fn: UnitFn, unit: Unit, config: Mapping[str, Any], seed_sequence: np.random.SeedSequence
+) -> UnitResult:
+    """Worker-side wrapper: call ``unit_fn``, check its result, and record its wall time."""
+    start = time.perf_counter()
+    result = unit_fn(unit, config, seed_sequence)
+    seconds = time.perf_counter() - start
+    if not isinstance(result, UnitResult):
+        raise TypeError(f"unit_fn must return a UnitResult, got {type(result).__name__}")
+    return replace(result, seconds=seconds)
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------
+
+
+def canonical_json(config: Mapping[str, Any]) -> str:
+    """The canonical JSON text of ``config``: sorted keys, no spaces, UTF-8, no NaN/infinity."""
+    if not isinstance(config, Mapping):
+        raise TypeError(f"config must be a mapping, got {type(config).__name__}")
+    try:
+        return json.dumps(dict(config), sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"config must be JSON-serialisable (str keys, finite numbers): {exc}") from exc
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _check_base_seed(base_seed: int) -> None:
+    if isinstance(base_seed, bool) or not isinstance(base_seed, (int, np.integer)) or base_seed < 0:
+        raise ValueError(f"base_seed must be a non-negative integer, got {base_seed!r}")
+
+
+def _first_difference(old: Any, new: Any, path: str = "") -> str | None:
+    """Dotted path of the first (in sorted-key order) place where two JSON values differ."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in sorted(set(old) | set(new)):
+            sub = f"{path}.{k}" if path else k
+            if k not in old or k not in new:
+                return sub
+            found = _first_difference(old[k], new[k], sub)
+            if found is not None:
+                return found
+        return None
+    if isinstance(old, list) and isinstance(new, list):
+        for i, (a, b) in enumerate(zip(old, new)):
+            found = _first_difference(a, b, f"{path}[{i}]")
+            if found is not None:
+                return found
+        return None if len(old) == len(new) else f"{path}[{min(len(old), len(new))}]"
+    # JSON distinguishes 1, 1.0 and true, which Python's == does not.
+    return None if type(old) is type(new) and old == new else (path or "<root>")
+
+
+def _lookup(value: Any, path: str) -> str:
+    """Short repr of the value at a path made by :func:`_first_difference` ("absent" if none)."""
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", path):
+        if part.startswith("[") and isinstance(value, list) and int(part[1:-1]) < len(value):
+            value = value[int(part[1:-1])]
+        elif isinstance(value, dict) and part in value:
+            value = value[part]
+        else:
+            return "absent"
+    text = json.dumps(value, sort_keys=True)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+# --------------------------------------------------------------------------------------------
+# Files
+# --------------------------------------------------------------------------------------------
+
+
+def _atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
+    """Write ``path`` through a temporary file in the same folder and ``os.replace``."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "xb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def _unit_paths(out_dir: Path, unit: Unit) -> tuple[Path, Path]:
+    folder = Path(out_dir) / UNITS_DIRNAME
+    return folder / f"{unit.key}.parquet", folder / f"{unit.key}.npz"
+
+
+def _is_finished(out_dir: Path, unit: Unit) -> bool:
+    rows_path, arrays_path = _unit_paths(out_dir, unit)
+    return rows_path.is_file() and arrays_path.is_file()
+
+
+def _write_unit(out_dir: Path, unit: Unit, result: UnitResult) -> None:
+    """Save one unit's arrays, then its rows (the rows file last: both present means finished)."""
+    if not isinstance(result.rows, pa.Table):
+        raise TypeError(f"unit {unit.key}: UnitResult.rows must be a pyarrow.Table, got {type(result.rows).__name__}")
+    arrays = {}
+    for name, arr in result.arrays.items():
+        arr = np.asarray(arr)
+        if arr.dtype.hasobject:
+            raise TypeError(f"unit {unit.key}: array {name!r} has an object dtype, which cannot be saved without pickle")
+        arrays[str(name)] = arr
+    rows = result.rows
+    rows_path, arrays_path = _unit_paths(out_dir, unit)
+    _atomic_write(arrays_path, lambda f: np.savez(f, **arrays))
+    _atomic_write(rows_path, lambda f: pq.write_table(rows, f))
+
+
+def load_unit_arrays(out_dir: Path, unit: Unit) -> dict[str, np.ndarray]:
+    """The arrays a finished unit saved (``np.load`` with ``allow_pickle=False``)."""
+    _, arrays_path = _unit_paths(Path(out_dir), unit)
+    if not arrays_path.is_file():
+        raise FileNotFoundError(f"unit {unit.key} has no saved arrays in {Path(out_dir)} (expected {arrays_path})")
+    with np.load(arrays_path, allow_pickle=False) as data:
+        return {name: data[name] for name in data.files}
+
+
+def _merge_results(out_dir: Path, units: list[Unit]) -> Path:
+    """Concatenate the units' rows in key order, sort them, and write ``results.parquet``."""
+    tables = [pq.read_table(_unit_paths(out_dir, u)[0]) for u in sorted(units)]
+    merged = pa.concat_tables(tables, promote_options="default")
+    sort_keys = [(c, "ascending") for c in SORT_COLUMNS if c in merged.column_names]
+    merged = merged.sort_by(sort_keys)  # stable, and the input order is fixed too
+    path = Path(out_dir) / RESULTS_NAME
+    _atomic_write(path, lambda f: pq.write_table(merged, f))
+    return path
+
+
+def _prepare_out_dir(out_dir: Path) -> None:
+    """Create ``out_dir`` and check that files can be written in it, or raise OutputFolderError."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / f".salrl-write-test.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+        probe.touch(exist_ok=False)
+        probe.unlink()
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise OutputFolderError(exc.errno, f"cannot write to output folder {out_dir}: {reason}") from exc
+
+
+def _check_or_write_run_config(
+    out_dir: Path, text: str, sha: str, base_seed: int, unit_fn: UnitFn, force: bool
+) -> None:
+    """Refuse a folder holding another configuration's results (or clear it, if ``force``)."""
+    config_path = out_dir / RUN_CONFIG_NAME
+    units_dir = out_dir / UNITS_DIRNAME
+    if not force:
+        if config_path.exists():
+            try:
+                recorded = json.loads(config_path.read_text(encoding="utf-8"))
+                old_config, old_sha, old_seed = recorded["config"], recorded["sha256"], recorded["base_seed"]
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise ConfigMismatchError(
+                    f"{config_path} is unreadable ({exc}); use force=True to discard the results in {out_dir}"
+                ) from exc
+            if old_sha != sha:
+                new_config = json.loads(text)
+                where = _first_difference(old_config, new_config) or "<unknown>"
+                raise ConfigMismatchError(
+                    f"{out_dir} holds results of another configuration: first differing key {where!r} "
+                    f"({_lookup(old_config, where)} there, {_lookup(new_config, where)} now); "
+                    "use another output folder, or force=True to discard them"
+                )
+            if old_seed != base_seed:
+                raise ConfigMismatchError(
+                    f"{out_dir} holds results of another configuration: first differing key 'base_seed' "
+                    f"({old_seed} there, {base_seed} now); use another output folder, or force=True to discard them"
+                )
+            return
+        if units_dir.is_dir() and any(units_dir.iterdir()):
+            raise ConfigMismatchError(
+                f"{out_dir} holds unit results but no {RUN_CONFIG_NAME}; use force=True to discard them"
+            )
+    else:
+        if units_dir.is_dir():
+            shutil.rmtree(units_dir)
+        for name in (RESULTS_NAME, RUN_CONFIG_NAME):
+            with suppress(FileNotFoundError):
+                (out_dir / name).unlink()
+    record = {
+        "format_version": RUN_CONFIG_FORMAT,
+        "sha256": sha,
+        "base_seed": int(base_seed),
+        "unit_fn": f"{getattr(unit_fn, '__module__', '?')}.{getattr(unit_fn, '__qualname__', repr(unit_fn))}",
+        "config": json.loads(text),
+    }
+    payload = (json.dumps(record, indent=2, sort_keys=True, ensure_ascii=False) + "\n").encode("utf-8")
+    _atomic_write(config_path, lambda f: f.write(payload))
+
+
+# --------------------------------------------------------------------------------------------
+# Progress display
+# --------------------------------------------------------------------------------------------
+
+
+@contextmanager
+def _progress(enabled: bool, total: int, done: int) -> Iterator[Callable[[Unit, float], None]]:
+    """Yield ``advance(unit, seconds)``; show a rich progress bar on stderr if ``enabled``."""
+    if not enabled:
+        yield lambda unit, seconds: None
+        return
+    from rich.console import Console
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
+
+    bar = Progress(
+        TextColumn("units"), BarColumn(), MofNCompleteColumn(), TextColumn("last {task.fields[last]}"),
+        TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+        console=Console(stderr=True), transient=False,
+    )
+    with bar:
+        task = bar.add_task("units", total=total, completed=done, last="-")
+        yield lambda unit, seconds: bar.update(task, advance=1, last=f"{unit.key} {seconds:.1f}s")
+
+
+# --------------------------------------------------------------------------------------------
+# Backends
+# --------------------------------------------------------------------------------------------
+
+Job = tuple[Unit, np.random.SeedSequence]
+OnDone = Callable[[Unit, UnitResult], None]
+
+
+def _run_in_process(jobs: list[Job], unit_fn: UnitFn, config: Mapping[str, Any], on_done: OnDone) -> None:
+    for unit, seq in jobs:
+        try:
+            result = _execute_unit(unit_fn, unit, config, seq)
+        except Exception as exc:
+            raise UnitFailedError(f"unit {unit.key} failed: {type(exc).__name__}: {exc}") from exc
+        on_done(unit, result)
+
+
+def _run_local_pool(
+    jobs: list[Job], unit_fn: UnitFn, config: Mapping[str, Any], workers: int, on_done: OnDone
+) -> None:
+    # 'spawn', not 'fork': a forked child inherits the parent's threads' locks (rich's refresh
+    # thread, numba's threading layer, OpenMP/TBB pools) in whatever state they were in, which can
+    # deadlock or crash; spawn starts clean interpreters and behaves the same on Linux, macOS and
+    # Windows. It costs one interpreter start per worker, paid once per pool, not per unit.
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context)
+    futures: dict[Future, Unit] = {}
+    failure: tuple[Unit, BaseException] | None = None
+    try:
+        for unit, seq in jobs:
+            futures[pool.submit(_execute_unit, unit_fn, unit, config, seq)] = unit
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=lambda f: futures[f]):
+                if future.cancelled():
+                    continue
+                exc = future.exception()
+                if exc is None:
+                    on_done(futures[future], future.result())
+                elif isinstance(exc, (KeyboardInterrupt, BrokenProcessPool)):
+                    raise exc  # Ctrl-C, or a worker died: not a failure of this unit's function
+                elif failure is None:
+                    # Stop starting units; let the running ones finish and be saved.
+                    failure = (futures[future], exc)
+                    for other in pending:
+                        other.cancel()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    if failure is not None:
+        unit, exc = failure
+        raise UnitFailedError(f"unit {unit.key} failed: {type(exc).__name__}: {exc}") from exc
+
+
+def _run_dask(
+    jobs: list[Job], unit_fn: UnitFn, config: Mapping[str, Any], scheduler: str | None, workers: int,
+    run_token: str, on_done: OnDone,
+) -> None:
+    try:
+        import distributed
+    except ImportError as exc:
+        raise ImportError("the dask backend needs dask.distributed: install salrl[dask]") from exc
+    if scheduler is None:
+        client = distributed.Client(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    else:
+        client = distributed.Client(scheduler)
+    with client:
+        futures = {
+            client.submit(_execute_unit, unit_fn, unit, config, seq, pure=False,
+                          key=f"salrl-{unit.key}-{run_token}"): unit
+            for unit, seq in jobs
+        }
+        failure: tuple[Unit, BaseException] | None = None
+        try:
+            for future in distributed.as_completed(list(futures)):
+                unit = futures[future]
+                if future.status == "cancelled":
+                    continue
+                if future.status == "error":
+                    if isinstance(future.exception(), KeyboardInterrupt):
+                        raise future.exception()
+                    if failure is None:
+                        failure = (unit, future.exception())
+                        client.cancel([f for f in futures if not f.done()])
+                    continue
+                on_done(unit, future.result())
+        except BaseException:
+            client.cancel([f for f in futures if not f.done()])
+            raise
+    if failure is not None:
+        unit, exc = failure
+        raise UnitFailedError(f"unit {unit.key} failed: {type(exc).__name__}: {exc}") from exc
+
+
+# --------------------------------------------------------------------------------------------
+# The runner
+# --------------------------------------------------------------------------------------------
+
+
+def run_units(
+    units: Iterable[Unit],
+    unit_fn: UnitFn,
+    config: Mapping[str, Any],
+    out_dir: Path,
+    *,
+    workers: int = 1,
+    backend: Literal["local", "dask"] = "local",
+    scheduler: str | None = None,
+    base_seed: int = 0,
+    force: bool = False,
+    progress: bool = False,
+) -> RunSummary:
+    """Run ``unit_fn`` on every unit not yet finished in ``out_dir``, then merge all results.
+
+    Args:
+        units: the units of the experiment (distinct).
+        unit_fn: ``unit_fn(unit, config, seed_sequence) -> UnitResult``; a top-level function, so
+            that worker processes can unpickle it. Its randomness must come only from
+            ``seed_sequence`` (e.g. ``np.random.default_rng(seed_sequence)``).
+        config: the experiment's JSON-serialisable configuration, passed unchanged to ``unit_fn``;
+            its canonical JSON and sha256 are recorded in ``out_dir/run-config.json``.
+        out_dir: output folder (created). If it already holds a run of the same configuration and
+            base seed, finished units are skipped; of another one, :class:`ConfigMismatchError`.
+        workers: number of worker processes (local) or of local Dask workers (dask without a
+            scheduler). ``workers=1`` with the local backend runs in this process, for debugging.
+        backend: ``"local"`` (a process pool) or ``"dask"`` (a ``distributed`` cluster).
+        scheduler: Dask scheduler address (``"tcp://host:8786"``); ``None`` starts a local cluster.
+            Only for ``backend="dask"``.
+        base_seed: root of every unit's ``SeedSequence`` (see :meth:`Unit.seed`).
+        force: discard any previous results in ``out_dir`` (its ``units/`` folder,
+            ``results.parquet`` and ``run-config.json``) and run every unit.
+        progress: show a progress bar (done/total, last unit's time, ETA) on stderr.
+
+    Raises:
+        OutputFolderError: ``out_dir`` cannot be created or written (nothing is run).
+        ConfigMismatchError: ``out_dir`` holds another configuration's results and not ``force``.
+        UnitFailedError: a unit's function raised (finished units are kept).
+        KeyboardInterrupt: re-raised after cancelling pending units; finished units are kept.
+    """
+    start = time.perf_counter()
+    units = list(units)
+    if not units:
+        raise ValueError("no units to run")
+    if backend not in ("local", "dask"):
+        raise ValueError(f"backend must be 'local' or 'dask', got {backend!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if scheduler is not None and backend != "dask":
+        raise ValueError("a scheduler address is only used with backend='dask'")
+    _check_base_seed(base_seed)
+    seen: dict[Any, Unit] = {}
+    for unit in units:
+        if not isinstance(unit, Unit):
+            raise TypeError(f"units must be Unit objects, got {type(unit).__name__}")
+        for k in (unit, unit.spawn_key()):
+            if k in seen:
+                raise ValueError(f"units {seen[k].key} and {unit.key} would share a seed (duplicate or crc32 collision)")
+            seen[k] = unit
+    text = canonical_json(config)
+    sha = _sha256(text)
+
+    out_dir = Path(out_dir)
+    _prepare_out_dir(out_dir)
+    _check_or_write_run_config(out_dir, text, sha, int(base_seed), unit_fn, force)
+    units_dir = out_dir / UNITS_DIRNAME
+    units_dir.mkdir(exist_ok=True)
+    for stale in units_dir.glob(".*.tmp"):  # left by a run that was killed mid-write
+        with suppress(OSError):
+            stale.unlink()
+
+    todo = [u for u in units if not _is_finished(out_dir, u)]
+    skipped = len(units) - len(todo)
+    jobs = [(u, u.seed(base_seed)) for u in sorted(todo)]
+    seconds: dict[str, float] = {}
+
+    with _progress(progress, total=len(units), done=skipped) as advance:
+
+        def on_done(unit: Unit, result: UnitResult) -> None:
+            _write_unit(out_dir, unit, result)
+            seconds[unit.key] = result.seconds
+            advance(unit, result.seconds)
+
+        if not jobs:
+            pass
+        elif backend == "dask":
+            _run_dask(jobs, unit_fn, config, scheduler, workers, sha[:12] + "-" + uuid.uuid4().hex[:8], on_done)
+        elif workers == 1:
+            _run_in_process(jobs, unit_fn, config, on_done)
+        else:
+            _run_local_pool(jobs, unit_fn, config, workers, on_done)
+
+    results_path = _merge_results(out_dir, units)
+    return RunSummary(
+        units_run=len(jobs),
+        units_skipped=skipped,
+        seconds_per_unit=seconds,
+        total_seconds=time.perf_counter() - start,
+        results_path=results_path,
+    )
