@@ -51,15 +51,16 @@ MODE_EXECUTE_STOCHASTIC = 3
 
 
 @njit(cache=True, nogil=True)
+def _observe(z_min, scale_z, n_z, v_min, scale_v, n_v, z, v):
+    zb = min(max(int(math.floor((z - z_min) * scale_z)), 0), n_z - 1)
+    vb = min(max(int(math.floor((v - v_min) * scale_v)), 0), n_v - 1)
+    return zb * n_v + vb
+
+
+@njit(cache=True, nogil=True)
 def observe(p, z, v):
     """Discrete observation Z·n_v + Ż of the continuous state (z, ż)."""
-    nz = int(p[P_NZ])
-    nv = int(p[P_NV])
-    zb = int(math.floor((z - p[P_Z_MIN]) * p[P_SCALE_Z]))
-    vb = int(math.floor((v - p[P_V_MIN]) * p[P_SCALE_V]))
-    zb = min(max(zb, 0), nz - 1)
-    vb = min(max(vb, 0), nv - 1)
-    return zb * nv + vb
+    return _observe(p[P_Z_MIN], p[P_SCALE_Z], int(p[P_NZ]), p[P_V_MIN], p[P_SCALE_V], int(p[P_NV]), z, v)
 
 
 @njit(cache=True, nogil=True)
@@ -94,18 +95,22 @@ def place_in_state(p, state, rng):
 
 
 @njit(cache=True, nogil=True)
+def _integrate(acc_const, acc_slope, dt, z_min, z_max, v_min, v_max, z, v):
+    acc = acc_const + acc_slope * v
+    v1 = min(max(v + acc * dt, v_min), v_max)
+    z1 = z + 0.5 * (v + v1) * dt
+    return z1, v1, (z1 < z_min or z1 > z_max)
+
+
+@njit(cache=True, nogil=True)
 def integrate(p, z, v, action):
     """One step of eq. 5 (SEED-NOTES item 3): returns (z', ż', left_range).
 
     The acceleration is taken at the start of the step, ż is clipped to the speed range and z
     follows the trapezoid rule.
     """
-    acc = p[P_ACC0 + action] + p[P_SLOPE0 + action] * v
-    dt = p[P_DT]
-    v1 = min(max(v + acc * dt, p[P_V_MIN]), p[P_V_MAX])
-    z1 = z + 0.5 * (v + v1) * dt
-    left = z1 < p[P_Z_MIN] or z1 > p[P_Z_MAX]
-    return z1, v1, left
+    return _integrate(p[P_ACC0 + action], p[P_SLOPE0 + action], p[P_DT], p[P_Z_MIN], p[P_Z_MAX],
+                      p[P_V_MIN], p[P_V_MAX], z, v)
 
 
 @njit(cache=True, nogil=True)
@@ -199,6 +204,11 @@ def rollouts(
     environment's handcrafted reward of each step.
     """
     n_actions = q.shape[1]
+    # The physics as locals: the compiler cannot keep p's entries in registers across the stores
+    # to q and counts (they might alias), and this loop runs a quarter of a billion times.
+    z_min, z_max, v_min, v_max, dt = p[P_Z_MIN], p[P_Z_MAX], p[P_V_MIN], p[P_V_MAX], p[P_DT]
+    scale_z, scale_v, nz = p[P_SCALE_Z], p[P_SCALE_V], int(p[P_NZ])
+    acc0, acc1, slope0, slope1 = p[P_ACC0], p[P_ACC0 + 1], p[P_SLOPE0], p[P_SLOPE0 + 1]
     nv = int(p[P_NV])
     target_z = int(p[P_TARGET_Z])
     crash_reward = p[P_CRASH_REWARD]
@@ -235,7 +245,9 @@ def rollouts(
                 states_out[i, t] = s
                 actions_out[i, t] = a
             # --- environment step
-            z1, v1, left = integrate(p, z, v, a)
+            acc_const = acc1 if a == 1 else acc0
+            acc_slope = slope1 if a == 1 else slope0
+            z1, v1, left = _integrate(acc_const, acc_slope, dt, z_min, z_max, v_min, v_max, z, v)
             if left:
                 crossings += 1
                 s1 = uniform_int(rng, n_states)
@@ -244,7 +256,7 @@ def rollouts(
             else:
                 z = z1
                 v = v1
-                s1 = observe(p, z, v)
+                s1 = _observe(z_min, scale_z, nz, v_min, scale_v, nv, z, v)
                 env_reward = -float(abs(target_z - z_bin_of[s1]))
             if record_rewards:
                 rewards_out[i, t] = env_reward

@@ -32,6 +32,10 @@ from salrl.rl.qlearning import QLearner
 
 __all__ = ["RolloutBatch", "RolloutEngine", "QuadrotorEngine", "GymEngine"]
 
+# Read-only like the learners' tables, so that executing and learning share one compiled signature.
+_NO_ALPHA = np.zeros(1)
+_NO_ALPHA.setflags(write=False)
+
 
 @dataclass(frozen=True, eq=False)
 class RolloutBatch:
@@ -174,7 +178,7 @@ class QuadrotorEngine(RolloutEngine):
         if learner is not None:
             alpha_table, alpha_min, steps = learner.config.alpha_table(), learner.config.alpha_min, learner.steps
         else:
-            alpha_table, alpha_min, steps = np.zeros(1), 0.0, 0
+            alpha_table, alpha_min, steps = _NO_ALPHA, 0.0, 0
         new_steps = kernel.rollouts(
             self._params, starts, self.horizon, mode, q, reward, table, cdf, float(epsilon), self.gamma,
             alpha_table, alpha_min, steps, rng, counts, measure, crossings, states, actions, rewards,

@@ -1,0 +1,137 @@
+"""``salrl bench``: how fast the tabular core runs (speed is measured here, never in a test).
+
+Figures, each the best of ``repeats`` runs on one core:
+
+* ``kernel_steps_per_s``: compiled Q-learning on the quadrotor (the handcrafted reward, ε = 0.1);
+* ``python_reference_steps_per_s``: the pure-Python reference loop (:mod:`salrl.rl.reference`);
+* ``gymnasium_steps_per_s``: Q-learning through :class:`~salrl.rl.engine.GymEngine` on the Gymnasium env;
+* ``c_loop_steps_per_s``: ``bench/qlearning_loop.c`` (the same work in C), when a C compiler is there;
+* ``rl_baseline_run_s``: one full RL-baseline run (20 phases of 1231 trajectories);
+* ``compile_s`` / ``cache_load_s``: the kernel's JIT compile in a fresh cache, and loading it from cache.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["run_benchmark"]
+
+_COMPILE_SNIPPET = """
+import time, numpy as np
+t0 = time.perf_counter()
+from salrl.rl.engine import QuadrotorEngine
+from salrl.rl.qlearning import QLearner
+from salrl.rl.policies import Policy
+e = QuadrotorEngine(); rng = np.random.default_rng(0)
+e.learn(QLearner.fresh(e.n_states, e.n_actions), e.sample_start_states(2, rng), rng, record=True)
+e.learn(QLearner.fresh(e.n_states, e.n_actions), e.sample_start_states(2, rng), rng, reward=np.zeros((231, 2)))
+e.execute(Policy.random_deterministic(231, 2, rng), e.initial_states, rng)
+print(time.perf_counter() - t0)
+"""
+
+
+def _time_subprocess(cache_dir: str) -> float:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, check=True, capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def _best(fn, repeats: int) -> float:
+    return min(fn() for _ in range(repeats))
+
+
+def _c_loop(n_trajectories: int) -> float | None:
+    source = Path(__file__).resolve().parents[2] / "bench" / "qlearning_loop.c"
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if not source.is_file() or compiler is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = Path(tmp) / "qloop"
+        subprocess.run([compiler, "-O2", "-o", str(exe), str(source), "-lm"], check=True, capture_output=True)
+        runs = [float(subprocess.run([str(exe), str(n_trajectories)], check=True, capture_output=True,
+                                     text=True).stdout.split()[0]) for _ in range(3)]
+    return max(runs)
+
+
+def run_benchmark(repeats: int = 3, kernel_trajectories: int = 20000, python_trajectories: int = 50,
+                  progress=None) -> dict[str, Any]:
+    """Measure every figure of the module docstring; returns a JSON-able dict."""
+    from salrl.envs.quadrotor import Quadrotor1DEnv  # noqa: PLC0415
+    from salrl.rl.baseline import run_q_learning_baseline  # noqa: PLC0415
+    from salrl.rl.engine import GymEngine, QuadrotorEngine  # noqa: PLC0415
+    from salrl.rl.features import OneHotFeatures  # noqa: PLC0415
+    from salrl.rl.qlearning import QLearner  # noqa: PLC0415
+    from salrl.rl.reference import reference_q_learning  # noqa: PLC0415
+
+    def say(text: str) -> None:
+        if progress:
+            progress(text)
+
+    results: dict[str, Any] = {}
+    say("compile (fresh numba cache, in a subprocess)")
+    with tempfile.TemporaryDirectory() as cache:
+        results["compile_s"] = _time_subprocess(cache)
+        results["cache_load_s"] = _time_subprocess(cache)
+
+    engine = QuadrotorEngine()
+    rng = np.random.default_rng(0)
+    engine.learn(QLearner.fresh(engine.n_states, engine.n_actions), engine.sample_start_states(2, rng), rng)
+
+    def kernel() -> float:
+        learner = QLearner.fresh(engine.n_states, engine.n_actions)
+        starts = engine.sample_start_states(kernel_trajectories, rng)
+        t0 = time.perf_counter()
+        engine.learn(learner, starts, rng)
+        return (time.perf_counter() - t0) / learner.steps
+
+    say("compiled kernel")
+    results["kernel_steps_per_s"] = 1.0 / _best(kernel, repeats)
+
+    def reference() -> float:
+        learner = QLearner.fresh(engine.n_states, engine.n_actions)
+        starts = engine.sample_start_states(python_trajectories, rng)
+        t0 = time.perf_counter()
+        reference_q_learning(learner, starts, rng)
+        return (time.perf_counter() - t0) / learner.steps
+
+    say("pure-Python reference")
+    results["python_reference_steps_per_s"] = 1.0 / _best(reference, repeats)
+
+    gym_engine = GymEngine(Quadrotor1DEnv(), horizon=engine.horizon, gamma=engine.gamma)
+
+    def gymnasium() -> float:
+        learner = QLearner.fresh(engine.n_states, engine.n_actions)
+        starts = gym_engine.sample_start_states(python_trajectories, rng)
+        t0 = time.perf_counter()
+        gym_engine.learn(learner, starts, rng)
+        return (time.perf_counter() - t0) / learner.steps
+
+    say("Gymnasium-env loop")
+    results["gymnasium_steps_per_s"] = 1.0 / _best(gymnasium, repeats)
+
+    say("C loop (bench/qlearning_loop.c)")
+    results["c_loop_steps_per_s"] = _c_loop(kernel_trajectories)
+
+    say("one RL-baseline run (20 phases)")
+    features = OneHotFeatures(engine.n_states, engine.n_actions)
+
+    def baseline() -> float:
+        t0 = time.perf_counter()
+        run_q_learning_baseline(engine, features, np.random.default_rng(1))
+        return time.perf_counter() - t0
+
+    results["rl_baseline_run_s"] = _best(baseline, repeats)
+    results["kernel_vs_python"] = results["kernel_steps_per_s"] / results["python_reference_steps_per_s"]
+    if results["c_loop_steps_per_s"]:
+        results["kernel_vs_c"] = results["kernel_steps_per_s"] / results["c_loop_steps_per_s"]
+    results["machine"] = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
+    return results

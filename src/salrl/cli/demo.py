@@ -1,0 +1,249 @@
+"""``salrl demo``: generate the PD demonstrations of Section V.B and inspect trajectory files.
+
+* ``salrl demo generate --controller overdamped|oscillated --out FILE [--seed N]
+  [--trajectories 2000] [--set key=value ...]`` runs eq. 7's PD controller (Table 3) from every
+  one of the 231 initial states in turn (SEED-NOTES item 7) and writes the file format of
+  ``docs/file-formats.md``. ``--set`` overrides :class:`~salrl.envs.quadrotor.QuadrotorConfig`
+  fields (``--set physics=fixed-pair --set action_rpm=5275,5425``).
+* ``salrl demo info FILE [--json]`` reports the counts, horizon, initial-state coverage, the
+  performance M of eq. 9 (mean tracking error M_τ, eq. 10), boundary crossings, the recorded
+  controller metadata and the number of initial states from which leaving the range is
+  unavoidable (SEED-NOTES item 8). Boundary crossings are the steps whose recorded reward equals
+  the configuration's ``crash_reward`` (−100 by default): the environment's other rewards,
+  −|Z_target − Z|, lie in [−(n_z − 1), 0], so the two cannot be confused unless ``crash_reward``
+  is set inside that interval, which ``info`` then reports as ambiguous.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from salrl.cli._common import console, err_console, fail
+from salrl.cli._sets import parse_set_options
+
+__all__ = ["register", "demo_app", "dataset_summary"]
+
+QUADROTOR_ID = "salrl/Quadrotor1D-v0"
+_MAX_LISTED = 12
+
+demo_app = typer.Typer(
+    help="Generate the PD demonstrations (Section V.B) and inspect trajectory files.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``demo`` command group to the ``salrl`` app."""
+    app.add_typer(demo_app, name="demo")
+
+
+def _warn(message: str) -> None:
+    err_console.print(f"[bold yellow]warning:[/] {message}", highlight=False, soft_wrap=True)
+
+
+def _quadrotor_config(env_config: dict[str, Any]):
+    """The file's QuadrotorConfig and any PhysicsWarning text, or (None, reason)."""
+    from salrl.envs.quadrotor import QuadrotorConfig  # noqa: PLC0415
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            config = QuadrotorConfig.from_dict(env_config)
+        except (TypeError, ValueError) as exc:
+            return None, [f"env_config is not a valid quadrotor configuration: {exc}"]
+    return config, [str(w.message) for w in caught]
+
+
+def dataset_summary(dataset, meta: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Everything ``salrl demo info`` reports, as a JSON-able dict."""
+    from salrl.demos.unavoidable import unavoidable_initial_states  # noqa: PLC0415
+    from salrl.rl.measures import TrackingError  # noqa: PLC0415
+
+    counts = np.bincount(dataset.initial_states.astype(np.int64), minlength=dataset.n_states)
+    summary: dict[str, Any] = {
+        "env_id": dataset.env_id,
+        "format_version": None if meta is None else meta.get("version"),
+        "created_by": None if meta is None else meta.get("created_by"),
+        "n_trajectories": dataset.n_trajectories,
+        "horizon": dataset.horizon,
+        "min_length": int(dataset.lengths.min()),
+        "n_states": dataset.n_states,
+        "n_actions": dataset.n_actions,
+        "coverage": {
+            "states_started": int(np.count_nonzero(counts)),
+            "n_states": dataset.n_states,
+            "min_per_state": int(counts.min()),
+            "max_per_state": int(counts.max()),
+        },
+        "metadata": dataset.metadata,
+        "performance_M": None,
+        "crossings": None,
+        "unavoidable": None,
+        "notes": [],
+    }
+    notes: list[str] = summary["notes"]
+    if dataset.env_id != QUADROTOR_ID:
+        notes.append(f"environment {dataset.env_id!r} is not the quadrotor: M, crossings and unavoidable states not computed")
+        return summary
+    config, config_notes = _quadrotor_config(dataset.env_config)
+    notes.extend(config_notes)
+    if config is None:
+        return summary
+    if config.n_states != dataset.n_states:
+        notes.append(f"n_states {dataset.n_states} disagrees with the env config's {config.n_states}")
+        return summary
+    measure = TrackingError(config.target_z_bin, config.n_v_bins)(
+        dataset.states, dataset.actions, dataset.rewards, dataset.lengths
+    )
+    summary["performance_M"] = {
+        "mean": float(measure.mean()),
+        "min": float(measure.min()),
+        "max": float(measure.max()),
+        "equation": "eq. 9 (mean over trajectories of eq. 10's M_tau)",
+    }
+    if dataset.rewards is None:
+        notes.append("no rewards recorded: boundary crossings cannot be counted")
+    else:
+        valid = np.arange(dataset.horizon)[None, :] < dataset.lengths[:, None]
+        crashed = (dataset.rewards == config.crash_reward) & valid
+        per_trajectory = crashed.sum(axis=1)
+        summary["crossings"] = {
+            "steps": int(crashed.sum()),
+            "trajectories": int(np.count_nonzero(per_trajectory)),
+            "detected_by": f"reward == crash_reward ({config.crash_reward:g})",
+        }
+        if -(config.n_z_bins - 1) <= config.crash_reward <= 0:
+            notes.append("crash_reward lies among the tracking rewards: the crossing count is ambiguous")
+    try:
+        result = unavoidable_initial_states(config)
+    except ValueError as exc:
+        notes.append(str(exc))
+    else:
+        doomed_starts = np.isin(dataset.initial_states, result.doomed)
+        summary["unavoidable"] = {
+            "n_doomed": result.n_doomed,
+            "n_undetermined": int(result.undetermined.size),
+            "n_partly_doomed": int(result.partly_doomed.size),
+            "doomed_bins": [list(b) for b in result.as_bins(result.doomed)],
+            "trajectories_from_doomed_states": int(np.count_nonzero(doomed_starts)),
+        }
+    return summary
+
+
+def _print_summary(path: Path, s: dict[str, Any]) -> None:
+    table = Table(title=f"{path}", show_header=False, title_justify="left")
+    table.add_column("item", style="bold")
+    table.add_column("value")
+    table.add_row("environment", f"{s['env_id']}  (format v{s['format_version']}, {s['created_by'] or 'unknown writer'})")
+    table.add_row("trajectories", f"{s['n_trajectories']} × horizon {s['horizon']} (shortest {s['min_length']})")
+    cov = s["coverage"]
+    table.add_row(
+        "initial states",
+        f"{cov['states_started']} of {cov['n_states']} start a trajectory; "
+        f"{cov['min_per_state']}–{cov['max_per_state']} per state",
+    )
+    if s["performance_M"] is not None:
+        m = s["performance_M"]
+        table.add_row("performance M (eq. 9)", f"{m['mean']:.2f}  (M_τ from {m['min']:.0f} to {m['max']:.0f}; lower is better)")
+    if s["crossings"] is not None:
+        c = s["crossings"]
+        table.add_row("boundary crossings", f"{c['steps']} steps in {c['trajectories']} trajectories ({c['detected_by']})")
+    if s["unavoidable"] is not None:
+        u = s["unavoidable"]
+        shown = ", ".join(f"({z},{v})" for z, v in u["doomed_bins"][:_MAX_LISTED])
+        if len(u["doomed_bins"]) > _MAX_LISTED:
+            shown += f", … ({len(u['doomed_bins']) - _MAX_LISTED} more)"
+        text = f"{u['n_doomed']}" + (f": (Z, Ż) = {shown}" if shown else "")
+        text += f"; {u['trajectories_from_doomed_states']} trajectories start in one"
+        if u["n_partly_doomed"]:
+            text += f"; {u['n_partly_doomed']} more are doomed from part of their bin"
+        if u["n_undetermined"]:
+            text += f"; {u['n_undetermined']} undetermined"
+        table.add_row("unavoidable initial states (SEED-NOTES 8)", text)
+    for key, value in s["metadata"].items():
+        table.add_row(f"metadata.{key}", str(value))
+    console.print(table)
+    for note in s["notes"]:
+        _warn(note)
+
+
+@demo_app.command("generate")
+def generate(
+    controller: str = typer.Option(..., "--controller", "-c", help="overdamped (good) or oscillated (bad), Table 3."),
+    out: Path = typer.Option(..., "--out", "-o", help="File to write (.npz, docs/file-formats.md)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the numpy Generator (resets after leaving the range)."),
+    trajectories: int = typer.Option(2000, "--trajectories", "-n", help="Number of trajectories (SEED-NOTES item 7)."),
+    set_: list[str] = typer.Option(None, "--set", help="Override a QuadrotorConfig field: key=value (repeatable)."),
+    reading: str = typer.Option("literal", "--reading", help="Eq. 7 reading: literal or deviation (SEED-NOTES item 6)."),
+    tie_action: int = typer.Option(0, "--tie-action", help="Action on an exact tie under the deviation reading."),
+    force: bool = typer.Option(False, "--force", "-f", help="Overwrite an existing file."),
+) -> None:
+    """Run a PD demonstrator from every initial state in turn and save the trajectories."""
+    from salrl.data.io import save_dataset  # noqa: PLC0415
+    from salrl.demos.pd import generate_demonstration, pd_controller  # noqa: PLC0415
+    from salrl.envs.quadrotor import QuadrotorConfig  # noqa: PLC0415
+
+    if trajectories < 1:
+        fail(f"--trajectories must be at least 1, got {trajectories}")
+    if seed < 0:
+        fail(f"--seed must be non-negative, got {seed}")
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        fail(f"cannot write {out}: folder {folder} does not exist")
+    if out.exists() and not force:
+        fail(f"{out} exists; pass --force to overwrite it")
+    try:
+        pd = pd_controller(controller, reading=reading, tie_action=tie_action)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            config = parse_set_options(set_, QuadrotorConfig)
+    except ValueError as exc:
+        fail(str(exc))
+    for w in caught:
+        _warn(str(w.message))
+    dataset = generate_demonstration(pd, np.random.default_rng(seed), config, n_trajectories=trajectories)
+    dataset = dataclasses.replace(
+        dataset, metadata={**dataset.metadata, "seed": seed, "n_trajectories": trajectories, "generator": "salrl demo generate"}
+    )
+    try:
+        save_dataset(dataset, out)
+    except ValueError as exc:
+        fail(str(exc))
+    from salrl.rl.measures import TrackingError  # noqa: PLC0415
+
+    m = TrackingError(config.target_z_bin, config.n_v_bins)(dataset.states, dataset.actions, dataset.rewards, dataset.lengths)
+    console.print(
+        f"wrote {out}: {dataset.n_trajectories} trajectories × {dataset.horizon} steps, "
+        f"controller {pd.name} ({dataset.metadata.get('demo')}), seed {seed}, M = {m.mean():.2f}",
+        highlight=False,
+    )
+
+
+@demo_app.command("info")
+def info(
+    file: Path = typer.Argument(..., help="A trajectory file (docs/file-formats.md)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
+) -> None:
+    """Summarise a trajectory file: coverage, performance M, crossings, unavoidable states."""
+    from salrl.data.io import load_dataset, read_meta  # noqa: PLC0415
+
+    try:
+        dataset = load_dataset(file)
+        meta = read_meta(file)
+    except ValueError as exc:
+        fail(str(exc))
+    summary = dataset_summary(dataset, meta)
+    summary["file"] = str(file)
+    if as_json:
+        typer.echo(json.dumps(summary, default=lambda v: v.item() if isinstance(v, np.generic) else str(v)))
+    else:
+        _print_summary(file, summary)

@@ -1,0 +1,54 @@
+"""``salrl reproduce``: the thesis's experiments, figures and claims report in one command."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from salrl.cli._common import console, run_guarded
+
+__all__ = ["register"]
+
+_VERDICT_STYLE = {"holds": "green", "does not hold": "red", "inconclusive": "yellow"}
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("reproduce")
+    def reproduce_command(
+        study: Annotated[str, typer.Argument(help="quadrotor, corridor or all.")] = "all",
+        out: Annotated[Path, typer.Option(help="Output folder (resumed if it holds the same configuration).")] = Path("results"),
+        seeds: Annotated[int, typer.Option(help="Seeds per method and demonstration (2 with --quick).")] = 10,
+        iterations: Annotated[int | None, typer.Option(help="AL/SAL iterations and RL phases (default 20; 5 with --quick).")] = None,
+        workers: Annotated[int, typer.Option(help="Worker processes (default: the machine's cores).")] = os.cpu_count() or 1,
+        backend: Annotated[str, typer.Option(help="local (process pool) or dask.")] = "local",
+        scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (backend dask).")] = None,
+        set_: Annotated[list[str] | None, typer.Option("--set", help="Override a setting: key=value; corridor.key=value for the corridor (repeatable).")] = None,
+        quick: Annotated[bool, typer.Option(help="A small budget for a first look.")] = False,
+        force: Annotated[bool, typer.Option(help="Discard results of a different configuration in --out.")] = False,
+        base_seed: Annotated[int, typer.Option(help="Base seed from which every unit's seed is derived.")] = 0,
+        quiet: Annotated[bool, typer.Option(help="No progress display.")] = False,
+    ) -> None:
+        """Reproduce Section VI (Figures 3-7), Chapter 4 (Figure 4.2) and Chapter 3 (Figures 3.4-3.8)."""
+        from salrl.experiments.reproduce import ReproduceOptions, reproduce  # noqa: PLC0415
+
+        def go():
+            options = ReproduceOptions(study=study, out=out, seeds=seeds, iterations=iterations, workers=workers,
+                                       backend=backend, scheduler=scheduler, sets=tuple(set_ or ()), quick=quick,
+                                       force=force, base_seed=base_seed, progress=not quiet)
+            return reproduce(options)
+
+        summary = run_guarded(go)
+        table = Table(title="Claims of the thesis, checked against this run", show_lines=False)
+        table.add_column("id")
+        table.add_column("claim")
+        table.add_column("verdict")
+        for claim in summary.claims:
+            style = _VERDICT_STYLE.get(claim["verdict"], "")
+            table.add_row(str(claim["id"]), str(claim["claim"]), f"[{style}]{claim['verdict']}[/]")
+        console.print(table)
+        timing = ", ".join(f"{k} {v:.1f} s" for k, v in summary.seconds.items())
+        console.print(f"wrote {summary.report} and {len(summary.figures)} figure files in {summary.out} ({timing})")

@@ -1,0 +1,127 @@
+"""``salrl train``: one run of SAL, AL or the RL baseline, its history and final policy saved."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import pyarrow.parquet as pq
+import typer
+
+from salrl.cli._common import UserError, console, run_guarded
+
+__all__ = ["register", "train"]
+
+METHOD_CHOICES = ("sal", "al", "rl")
+POLICY_FORMAT = "salrl-policy"
+POLICY_VERSION = 1
+
+
+def save_policy(path: Path, actions: np.ndarray, n_actions: int, meta: dict) -> Path:
+    """The final-policy file (docs/file-formats.md): ``actions`` (n_states,) int64 and a JSON ``meta``."""
+    from salrl.utils import atomic_write_npz  # noqa: PLC0415
+
+    header = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "n_states": int(actions.shape[0]),
+              "n_actions": int(n_actions), **meta}
+    return atomic_write_npz(path, {"actions": np.asarray(actions, dtype=np.int64),
+                                   "meta": np.array(json.dumps(header, sort_keys=True))})
+
+
+def _prepare_out(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
+    probe = out / ".salrl-write-test"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise UserError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
+
+
+def train(method: str, env: str, demo: Path | None, iterations: int | None, seed: int, sets: list[str],
+          out: Path, quiet: bool) -> dict:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn  # noqa: PLC0415
+
+    from salrl.al.apprenticeship import run_apprenticeship  # noqa: PLC0415
+    from salrl.data.io import load_dataset  # noqa: PLC0415
+    from salrl.experiments.config import QuadrotorExperimentConfig, apply_overrides  # noqa: PLC0415
+    from salrl.rl.baseline import run_q_learning_baseline  # noqa: PLC0415
+    from salrl.rl.engine import QuadrotorEngine  # noqa: PLC0415
+    from salrl.rl.features import OneHotFeatures  # noqa: PLC0415
+    from salrl.sal.algorithm import run_sal  # noqa: PLC0415
+
+    if method not in METHOD_CHOICES:
+        raise UserError(f"--method must be one of {', '.join(METHOD_CHOICES)}, got {method!r}")
+    if env != "quadrotor":
+        raise UserError(f"--env {env!r} is not supported by 'salrl train' (only 'quadrotor'); "
+                        "for your own environment use the Python API (docs/own-environment.md)")
+    if seed < 0:
+        raise UserError(f"--seed must be non-negative, got {seed}")
+    config = apply_overrides(QuadrotorExperimentConfig(), sets)
+    if iterations is not None:
+        if iterations < 0:
+            raise UserError(f"--iterations must be non-negative, got {iterations}")
+        config = apply_overrides(config, [f"iterations={iterations}"])
+    if method != "rl" and demo is None:
+        raise UserError(f"--method {method} needs a demonstration: --demo FILE (make one with 'salrl demo generate')")
+    engine = QuadrotorEngine(config.env, gamma=config.qlearning.gamma)
+    demonstration = None
+    if demo is not None:
+        demonstration = load_dataset(demo, expected_env_id=engine.env_id, expected_env_config=engine.env_config())
+    _prepare_out(out)
+
+    features = OneHotFeatures(engine.n_states, engine.n_actions)
+    rng = np.random.default_rng(seed)
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                        TextColumn("M={task.fields[m]}"), TimeRemainingColumn(), console=console, disable=quiet)
+    with progress:
+        task = progress.add_task(f"{method} iterations", total=config.iterations + 1, m="-")
+
+        def tick(record) -> None:
+            report = record.reports["pfp"] if hasattr(record, "reports") else record
+            progress.update(task, advance=1, m=f"{report.performance:.1f}")
+
+        if method == "rl":
+            result = run_q_learning_baseline(engine, features, rng, config.baseline_config(), callback=tick)
+            table = result.to_table(seed)
+            final_actions = result.policy.actions
+        else:
+            runner = run_sal if method == "sal" else run_apprenticeship
+            cfg = config.sal_config() if method == "sal" else config.al_config()
+            result = runner(engine, features, demonstration, rng, cfg, callback=tick)
+            table = result.to_table(demo.stem if demo else "none", seed)
+            result.save(out / "history.npz")
+            final_actions = result.final.fused
+    from salrl.utils import atomic_write, atomic_write_bytes  # noqa: PLC0415
+
+    atomic_write(out / "history.parquet", lambda fh: pq.write_table(table, fh))
+    save_policy(out / "policy.npz", final_actions, engine.n_actions,
+                {"method": method, "env_id": engine.env_id, "env_config": engine.env_config(), "seed": seed})
+    final = table.filter(table.column("iteration").to_numpy() == table.column("iteration").to_numpy().max())
+    summary = {"method": method, "seed": seed, "out": str(out),
+               "final": {m: p for m, p in zip(final.column("method").to_pylist(), final.column("performance").to_pylist())}}
+    atomic_write_bytes(out / "run.json", json.dumps({"config": config.to_dict(), **summary}, indent=2, sort_keys=True).encode())
+    return summary
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("train")
+    def train_command(
+        method: Annotated[str, typer.Option(help="sal, al or rl (the Q-learning baseline).")],
+        out: Annotated[Path, typer.Option(help="Folder for history.parquet, history.npz, policy.npz, run.json.")],
+        env: Annotated[str, typer.Option(help="Environment (quadrotor).")] = "quadrotor",
+        demo: Annotated[Path | None, typer.Option(help="Demonstration file (salrl demo generate).")] = None,
+        iterations: Annotated[int | None, typer.Option(help="AL/SAL iterations or RL phases (default 20).")] = None,
+        seed: Annotated[int, typer.Option(help="Seed of the run's random Generator.")] = 0,
+        set_: Annotated[list[str] | None, typer.Option("--set", help="Override a setting: key=value (repeatable).")] = None,
+        quiet: Annotated[bool, typer.Option(help="No progress display.")] = False,
+    ) -> None:
+        """Run one SAL, AL or RL training run and save its per-iteration history and final policy."""
+        summary = run_guarded(train, method, env, demo, iterations, seed, set_ or [], out, quiet)
+        for name, perf in summary["final"].items():
+            console.print(f"{name:10s} final performance M = {perf:.2f}")
+        console.print(f"saved to {summary['out']}")
