@@ -46,6 +46,8 @@ class QuadrotorExperimentConfig:
     """Carry Q across AL/SAL iterations (SEED-NOTES 10)."""
     lambda_mode: Literal["clip", "raw"] = "clip"
     """Move μ̄ with the clipped or the raw λ/κ (SEED-NOTES 14)."""
+    tolerance: float | None = None
+    """Stop AL/SAL early once ‖μ_D − μ̄_i‖ ≤ tolerance (Algorithm 1's e; SEED-NOTES 13). None: never."""
     mixture_evaluation: Literal["expected", "sampled"] = "expected"
     """AL-Proj/SAL-Proj performance as an expectation or sampled (SEED-NOTES 16)."""
     exec_epsilon: float = 0.1
@@ -76,7 +78,7 @@ class QuadrotorExperimentConfig:
     def _loop_settings(self) -> dict[str, Any]:
         return dict(iterations=self.iterations, train_trajectories=self.train_trajectories,
                     qlearning=self.qlearning, warm_start=self.warm_start, lambda_mode=self.lambda_mode,
-                    mixture_evaluation=self.mixture_evaluation)
+                    tolerance=self.tolerance, mixture_evaluation=self.mixture_evaluation)
 
     def al_config(self) -> ALConfig:
         return ALConfig(**self._loop_settings())

@@ -330,7 +330,7 @@ def _check_or_write_run_config(
                 old_config, old_sha, old_seed = recorded["config"], recorded["sha256"], recorded["base_seed"]
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise ConfigMismatchError(
-                    f"{config_path} is unreadable ({exc}); use force=True to discard the results in {out_dir}"
+                    f"{config_path} is unreadable ({exc}); use --force (force=True) to discard the results in {out_dir}"
                 ) from exc
             if old_sha != sha:
                 new_config = json.loads(text)
@@ -338,17 +338,17 @@ def _check_or_write_run_config(
                 raise ConfigMismatchError(
                     f"{out_dir} holds results of another configuration: first differing key {where!r} "
                     f"({_lookup(old_config, where)} there, {_lookup(new_config, where)} now); "
-                    "use another output folder, or force=True to discard them"
+                    "use another output folder, or --force (force=True) to discard them"
                 )
             if old_seed != base_seed:
                 raise ConfigMismatchError(
                     f"{out_dir} holds results of another configuration: first differing key 'base_seed' "
-                    f"({old_seed} there, {base_seed} now); use another output folder, or force=True to discard them"
+                    f"({old_seed} there, {base_seed} now); use another output folder, or --force (force=True) to discard them"
                 )
             return
         if units_dir.is_dir() and any(units_dir.iterdir()):
             raise ConfigMismatchError(
-                f"{out_dir} holds unit results but no {RUN_CONFIG_NAME}; use force=True to discard them"
+                f"{out_dir} holds unit results but no {RUN_CONFIG_NAME}; use --force (force=True) to discard them"
             )
     else:
         if units_dir.is_dir():

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-__all__ = ["RESULT_COLUMNS", "results_table", "empty_results"]
+__all__ = ["RESULT_COLUMNS", "results_table", "empty_results", "tables_equal"]
 
 #: name → (arrow type, default where a producer has no value, meaning)
 RESULT_COLUMNS: dict[str, tuple[pa.DataType, Any, str]] = {
@@ -55,3 +55,17 @@ def results_table(columns: dict[str, list]) -> pa.Table:
 
 def empty_results() -> pa.Table:
     return pa.schema([(k, t) for k, (t, _, _) in RESULT_COLUMNS.items()]).empty_table()
+
+
+def tables_equal(a: pa.Table, b: pa.Table) -> bool:
+    """Same schema and bit-identical values, NaN equal to NaN (``pa.Table.equals`` says NaN ≠ NaN)."""
+    if not a.schema.equals(b.schema) or a.num_rows != b.num_rows:
+        return False
+    for name in a.column_names:
+        x, y = a.column(name).to_numpy(zero_copy_only=False), b.column(name).to_numpy(zero_copy_only=False)
+        if x.dtype.kind == "f":
+            if not np.array_equal(x.view(np.uint64), y.view(np.uint64)) and not np.array_equal(x, y, equal_nan=True):
+                return False
+        elif not np.array_equal(x, y):
+            return False
+    return True

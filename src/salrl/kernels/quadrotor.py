@@ -182,7 +182,6 @@ def rollouts(
     epsilon,
     gamma,
     alpha_table,
-    alpha_min,
     step_count,
     rng,
     counts,
@@ -197,8 +196,8 @@ def rollouts(
     In the learning modes ``q`` is updated in place (bootstrapping through resets and through the
     horizon cut, SEED-NOTES items 5 and 9); ``step_count`` is the learner's step count before the
     call and the new count is returned. The learning rate of step t is ``alpha_table[t − 1]``
-    (eq. 8 tabulated by :func:`salrl.rl.qlearning.alpha_schedule` until it reaches its floor) and
-    ``alpha_min`` after the table's end. ``counts`` (n_states × n_actions)
+    (eq. 8 tabulated by :func:`salrl.rl.qlearning.alpha_schedule` until it reaches its floor),
+    and the table's last entry after its end. ``counts`` (n_states × n_actions)
     receives Σ_τ Σ_t γ^t [s_t, a_t]. ``states_out``/``actions_out``/``rewards_out`` are filled when
     they have a row per trajectory and ignored when they have zero rows. ``rewards_out`` holds the
     environment's handcrafted reward of each step.
@@ -268,7 +267,7 @@ def rollouts(
                 else:
                     r = reward_table[s, a]
                 best_next = max_value(q, s1)
-                alpha = alpha_table[t_global - 1] if t_global <= n_alpha else alpha_min
+                alpha = alpha_table[min(t_global, n_alpha) - 1]
                 q[s, a] += alpha * (r + gamma * best_next - q[s, a])
             s = s1
         measure_out[i] = measure

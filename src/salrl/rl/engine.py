@@ -176,12 +176,12 @@ class QuadrotorEngine(RolloutEngine):
         actions = np.zeros((rows, self.horizon), dtype=np.int8)
         rewards = np.zeros((rows, self.horizon), dtype=np.float32)
         if learner is not None:
-            alpha_table, alpha_min, steps = learner.config.alpha_table(), learner.config.alpha_min, learner.steps
+            alpha_table, steps = learner.config.alpha_table(), learner.steps
         else:
-            alpha_table, alpha_min, steps = _NO_ALPHA, 0.0, 0
+            alpha_table, steps = _NO_ALPHA, 0
         new_steps = kernel.rollouts(
             self._params, starts, self.horizon, mode, q, reward, table, cdf, float(epsilon), self.gamma,
-            alpha_table, alpha_min, steps, rng, counts, measure, crossings, states, actions, rewards,
+            alpha_table, steps, rng, counts, measure, crossings, states, actions, rewards,
         )
         if learner is not None:
             learner.steps = int(new_steps)
@@ -365,7 +365,7 @@ class GymEngine(RolloutEngine):
         def update(s: int, a: int, r: float, s1: int, terminated: bool) -> None:
             learner.steps += 1
             t = learner.steps
-            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else config.alpha_min
+            alpha = alpha_table[min(t, alpha_table.shape[0]) - 1]
             target = (reward[s, a] if reward is not None else r) + (0.0 if terminated else self.gamma * q[s1].max())
             q[s, a] += alpha * (target - q[s, a])
 

@@ -56,7 +56,7 @@ class QLearningConfig:
         return alpha_schedule(self.alpha0, self.alpha_decay, self.alpha_min)
 
 
-#: Longest learning-rate table built; past it the kernels use α_min (or a non-decaying α0).
+#: Longest learning-rate table built; past its end the learners keep its last entry.
 _MAX_ALPHA_TABLE = 5_000_000
 
 
@@ -64,7 +64,9 @@ _MAX_ALPHA_TABLE = 5_000_000
 def alpha_schedule(alpha0: float, decay: float, alpha_min: float) -> np.ndarray:
     """α_t of eq. 8 for t = 1..n, n the first step at which it reaches α_min (capped at 5 million).
 
-    Tabulating once makes the compiled loop exact (the same ``pow`` as eq. 8) without a ``pow`` per step.
+    Tabulating once makes the compiled loop exact (the same ``pow`` as eq. 8) without a ``pow`` per
+    step. The learners use the last entry for every step past the table: α_min once the floor is
+    reached, α0 for a constant rate (``decay = 1``).
     """
     if decay >= 1.0 or alpha0 <= alpha_min:
         n = 1

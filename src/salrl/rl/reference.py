@@ -46,7 +46,7 @@ def reference_q_learning(
                 r = reward[s, a]
             learner.steps += 1
             t = learner.steps
-            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else cfg.alpha_min
+            alpha = alpha_table[min(t, alpha_table.shape[0]) - 1]
             q[s, a] += alpha * (r + cfg.gamma * q[s1].max() - q[s, a])
             s = s1
     return learner.steps

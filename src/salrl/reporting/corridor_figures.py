@@ -1,0 +1,150 @@
+"""Figures 3.4-3.8 of the corridor study (Chapter 3.3), from a :class:`CorridorStudyResult`.
+
+Heat maps (Figures 3.4-3.7) follow the seed's layout: two panels, the left without the cargo and
+the right with it; in each, the ten blocks run down the rows (block 1 at the top) and the four
+actions across the columns; yellow is high and blue low (viridis), one colour scale per figure,
+every cell annotated with its value. Each shows run 0 of the study (the thesis shows one run).
+The IRL reward R(s) does not depend on the action: it is drawn in every column of its state.
+
+Figure 3.8 is the success rate of the Q-learning training episodes, as the mean over runs of the
+success of the last ``smooth_window`` episodes, with a shaded percentile-bootstrap 95 % band over
+runs (:func:`salrl.reporting.stats.bootstrap_ci`) and the exact ceiling as a dashed line.
+
+Drawn with the Agg canvas and saved as PNG and SVG by the same helpers as the quadrotor figures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+import numpy as np
+
+from salrl.envs.corridor import ACTION_NAMES
+from salrl.reporting.figures import _RC, _new_figure, _save
+from salrl.reporting.stats import bootstrap_ci
+
+if TYPE_CHECKING:  # pragma: no cover
+    from salrl.experiments.corridor import CorridorStudyResult
+
+__all__ = ["CORRIDOR_FIGURES", "write_corridor_figures", "heatmap_figure", "success_figure"]
+
+CORRIDOR_FIGURES: dict[str, str] = {
+    "corridor_fig3_4": "Fig. 3.4 — Corridor: Q(s, a) learned by Q-learning with reward setting 1 (Table 3.2), run 0.",
+    "corridor_fig3_5": "Fig. 3.5 — Corridor: reward R(s) recovered by LP IRL (eqs. 3.2-3.4), shown in every action column.",
+    "corridor_fig3_6": "Fig. 3.6 — Corridor: reward R(s, a) = w·φ(s, a) recovered by AL (projection method), run 0.",
+    "corridor_fig3_7": "Fig. 3.7 — Corridor: Q(s, a) learned by Q-learning with the AL reward of Fig. 3.6.",
+    "corridor_fig3_8": "Fig. 3.8 — Corridor: success rate of the Q-learning training episodes, mean over runs "
+                       "with a 95 % bootstrap band; dashed: the exact ceiling.",
+}
+"""Stem → caption of every corridor figure, in report order."""
+
+SERIES_STYLE = {
+    "1": ("#E69F00", "-", "setting 1 (10, 1, −1, 0)"),
+    "2": ("#56B4E9", "-", "setting 2 (10, 5, −1, 0)"),
+    "3": ("#009E73", "-", "setting 3 (10, 10, −1, 0)"),
+    "4": ("#CC79A7", "-", "setting 4 (10, 10, −10, 0)"),
+    "al": ("#D55E00", "-", "AL reward"),
+    "irl": ("#7F7F7F", "--", "IRL reward"),
+}
+"""Label → (colour, line style, legend text); Okabe–Ito colours."""
+
+_SHORT_ACTIONS = ("1\nforward", "2\nbackward", "3\npick up", "4\ndrop")
+
+
+def heatmap_figure(values: np.ndarray, title: str, colour_label: str, n_blocks: int = 10):
+    """Two-panel heat map of an (2·n_blocks, 4) table, or of an (2·n_blocks,) state table broadcast over actions."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:
+        values = np.repeat(values[:, None], len(ACTION_NAMES), axis=1)
+    if values.shape != (2 * n_blocks, len(ACTION_NAMES)):
+        raise ValueError(f"expected a ({2 * n_blocks}, 4) table, got {values.shape}")
+    with matplotlib.rc_context(_RC | {"axes.grid": False}):
+        fig, axes = _new_figure(1, 2, size=(7.0, 5.4))
+        vmin, vmax = float(values.min()), float(values.max())
+        if vmin == vmax:
+            vmin, vmax = vmin - 1.0, vmax + 1.0
+        span = vmax - vmin
+        image = None
+        for k, (ax, panel) in enumerate(zip(axes[0], ("without the cargo", "with the cargo"))):
+            block = values[k * n_blocks:(k + 1) * n_blocks]
+            image = ax.imshow(block, cmap="viridis", vmin=vmin, vmax=vmax, aspect="auto")
+            ax.set_title(panel)
+            ax.set_xticks(range(4), _SHORT_ACTIONS)
+            ax.set_yticks(range(n_blocks), [str(b) for b in range(1, n_blocks + 1)])
+            ax.set_xlabel("action")
+            ax.set_ylabel("block")
+            for i in range(n_blocks):
+                for j in range(4):
+                    v = block[i, j]
+                    light = (v - vmin) / span > 0.6
+                    ax.text(j, i, _fmt(v), ha="center", va="center", fontsize=6.5,
+                            color="black" if light else "white")
+        fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85, label=colour_label)
+        fig.suptitle(title)
+    return fig
+
+
+def _fmt(v: float) -> str:
+    a = abs(v)
+    if a < 5e-9:  # LP and planning round-off
+        return "0"
+    if a >= 100:
+        return f"{v:.0f}"
+    if a >= 10:
+        return f"{v:.1f}"
+    return f"{v:.2f}"
+
+
+def success_figure(result: "CorridorStudyResult", rng: np.random.Generator):
+    """Figure 3.8: success rate over training episodes per reward, mean and 95 % band over runs."""
+    config = result.config
+    window = config.smooth_window
+    with matplotlib.rc_context(_RC):
+        fig, axes = _new_figure(1, 1, size=(7.0, 4.4))
+        ax = axes[0, 0]
+        for label in [str(s) for s in config.settings] + ["al", "irl"]:
+            if label not in result.success:
+                continue
+            s = result.success[label].astype(np.float64)
+            c = np.cumsum(np.concatenate([np.zeros((s.shape[0], 1)), s], axis=1), axis=1)
+            curves = (c[:, window:] - c[:, :-window]) / window
+            x = np.arange(window, s.shape[1] + 1)
+            mean, lo, hi = bootstrap_ci(curves, rng, n_resamples=config.n_bootstrap)
+            colour, style, name = SERIES_STYLE.get(label, ("#000000", "-", label))
+            ax.plot(x, mean, color=colour, linestyle=style, linewidth=2.0 if label == "al" else 1.3, label=name)
+            ax.fill_between(x, lo, hi, color=colour, alpha=0.18, linewidth=0)
+        ax.axhline(result.ceiling, color="black", linestyle="--", linewidth=1.0,
+                   label=f"exact ceiling {result.ceiling:.3f} (optimal policy, ε = {config.epsilon:g})")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlim(1, config.n_episodes)
+        ax.set_xlabel("training episode (Q-learning, one episode = one trajectory from block 1)")
+        ax.set_ylabel(f"success rate (last {window} episodes)")
+        ax.set_title(f"Fig. 3.8 — success rate, mean over {config.n_runs} runs, 95 % bootstrap band")
+        ax.legend(loc="lower right", frameon=False)
+    return fig
+
+
+def write_corridor_figures(result: "CorridorStudyResult", fig_dir: Path, rng: np.random.Generator | None = None) -> list[Path]:
+    """Write Figures 3.4-3.8 as PNG and SVG into ``fig_dir``; returns the paths (PNG, SVG per figure)."""
+    fig_dir = Path(fig_dir)
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    if rng is None:
+        rng = np.random.default_rng(np.random.SeedSequence(result.rng_seed, spawn_key=(0xF1C,)))
+    n = result.config.env.n_blocks
+    figures = {
+        "corridor_fig3_4": heatmap_figure(result.q_setting1, "Fig. 3.4 — Q(s, a), Q-learning with reward setting 1",
+                                          "Q(s, a)", n),
+        "corridor_fig3_5": heatmap_figure(result.irl_reward, "Fig. 3.5 — reward R(s) recovered by LP IRL "
+                                          "(same in every action column)", "R(s)", n),
+        "corridor_fig3_6": heatmap_figure(result.al_reward, "Fig. 3.6 — reward R(s, a) = w·φ(s, a) recovered by AL",
+                                          "R(s, a)", n),
+        "corridor_fig3_7": heatmap_figure(result.q_al, "Fig. 3.7 — Q(s, a), Q-learning with the AL reward",
+                                          "Q(s, a)", n),
+        "corridor_fig3_8": success_figure(result, rng),
+    }
+    paths: list[Path] = []
+    for stem, fig in figures.items():
+        paths.extend(_save(fig, fig_dir, stem))
+    return paths

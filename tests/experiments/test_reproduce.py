@@ -1,0 +1,149 @@
+"""End to end: ``salrl reproduce`` on a small budget, resume after a real interruption, Dask vs local."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from salrl.cli import app
+from salrl.experiments.config import QuadrotorExperimentConfig
+from salrl.experiments.quadrotor import reproduce_quadrotor
+from salrl.experiments.schema import RESULT_COLUMNS, tables_equal
+
+TINY = ["--set", "iterations=3", "--set", "train_trajectories=60", "--set", "demo_trajectories=462"]
+TINY_CONFIG = QuadrotorExperimentConfig(iterations=3, train_trajectories=60, demo_trajectories=462)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    result = CliRunner().invoke(app, ["reproduce", "quadrotor", "--quick", "--out", str(out), "--workers", "2",
+                                      "--seeds", "2", "--quiet", *TINY])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_quick_run_writes_every_documented_file(quick_run: Path):
+    for name in ("manifest.json", "results.parquet", "traces.npz", "claims.json", "report.md", "report.html"):
+        assert (quick_run / name).is_file() and (quick_run / name).stat().st_size > 0, name
+    for stem in ("fig3", "fig4", "fig4_2", "fig5a", "fig5b", "fig5c", "fig5d", "fig6a", "fig6b", "fig6c", "fig6d", "fig7"):
+        for ext in ("png", "svg"):
+            assert (quick_run / "figures" / f"{stem}.{ext}").stat().st_size > 0, f"{stem}.{ext}"
+    table = pq.read_table(quick_run / "results.parquet")
+    assert table.column_names == list(RESULT_COLUMNS)
+    methods = set(table.column("method").to_pylist())
+    assert methods == {"rl", "al-rl", "al-proj", "al-pfp", "sal-rl", "sal-proj", "sal"}
+    # 2 seeds × (rl + 3 AL + 3 SAL policies × 2 demos) × 4 iterations (0..3)
+    assert table.num_rows == 2 * (1 + 6 * 2) * 4
+    manifest = json.loads((quick_run / "manifest.json").read_text())
+    assert manifest["seeds"] == 2 and manifest["iterations"] == 3
+    assert manifest["unavoidable_initial_states"] == 12
+    assert manifest["demonstrations"]["good"]["performance"] < manifest["demonstrations"]["bad"]["performance"]
+    assert "numpy" in manifest["versions"] and manifest["timings"]["units_run"] == 10
+
+
+def test_verdicts_are_computed_from_the_parquet_data(quick_run: Path):
+    from salrl.reporting.claims import evaluate_claims
+
+    table = pq.read_table(quick_run / "results.parquet")
+    manifest = json.loads((quick_run / "manifest.json").read_text())
+    verdict = {c.id: c.verdict for c in evaluate_claims(table, manifest, np.random.default_rng(0))}
+    # Make SAL with the bad demonstration far worse than the bad demonstration: C3 must flip.
+    perf = table.column("performance").to_numpy().copy()
+    is_sal_bad = (np.array(table.column("method").to_pylist()) == "sal") & (np.array(table.column("demo").to_pylist()) == "bad")
+    perf[is_sal_bad] = 5000.0 + np.arange(is_sal_bad.sum())
+    altered = table.set_column(table.column_names.index("performance"), "performance", [perf])
+    altered_verdict = {c.id: c.verdict for c in evaluate_claims(altered, manifest, np.random.default_rng(0))}
+    assert altered_verdict["C3"] == "does not hold"
+    assert verdict["C3"] != altered_verdict["C3"] or verdict["C3"] == "does not hold"
+    # And make it far better than every demonstration: C3 holds.
+    perf[is_sal_bad] = 50.0 + 0.01 * np.arange(is_sal_bad.sum())
+    better = table.set_column(table.column_names.index("performance"), "performance", [perf])
+    assert {c.id: c.verdict for c in evaluate_claims(better, manifest, np.random.default_rng(0))}["C3"] == "holds"
+
+
+def test_rerun_resumes_without_recomputing(quick_run: Path):
+    before = {p.name: p.stat().st_mtime_ns for p in (quick_run / "units").iterdir()}
+    result = CliRunner().invoke(app, ["reproduce", "quadrotor", "--quick", "--out", str(quick_run), "--workers", "1",
+                                      "--seeds", "2", "--quiet", *TINY])
+    assert result.exit_code == 0, result.output
+    after = {p.name: p.stat().st_mtime_ns for p in (quick_run / "units").iterdir()}
+    assert before == after
+    assert json.loads((quick_run / "manifest.json").read_text())["timings"]["units_skipped"] == 10
+
+
+def test_interrupt_and_resume_gives_the_same_results(tmp_path: Path, quick_run: Path):
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "-m", "salrl.cli", "reproduce", "quadrotor", "--quick", "--out", str(out),
+           "--workers", "1", "--seeds", "2", "--quiet", *TINY]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    units = out / "units"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (units.is_dir() and len(list(units.glob("*.parquet"))) >= 2):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode != 0, "the run should have been interrupted"
+    done = len(list(units.glob("*.parquet")))
+    assert 2 <= done < 10, f"expected a partial run, found {done} finished units"
+    assert not (out / "results.parquet").exists()
+    assert not list(units.glob(".*.tmp")), "an interrupted write left a temporary file"
+    finished = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert finished.returncode == 0, finished.stderr
+    assert tables_equal(pq.read_table(out / "results.parquet"), pq.read_table(quick_run / "results.parquet"))
+
+
+def test_dask_backend_gives_identical_results(tmp_path: Path, quick_run: Path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        reproduce_quadrotor(tmp_path / "dask", TINY_CONFIG, seeds=2, backend="dask", scheduler=cluster.scheduler_address,
+                            progress=False)
+    assert tables_equal(pq.read_table(tmp_path / "dask" / "results.parquet"), pq.read_table(quick_run / "results.parquet"))
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "nonsense=1"], "--set nonsense: unknown key"),
+        (["--set", "qlearning.epsilon=1.5"], "epsilon must lie in [0, 1]"),
+        (["--set", "env.mass_kg=-1"], "mass_kg must be a positive"),
+        (["--seeds", "0"], "--seeds must be at least 1"),
+        (["--backend", "spark"], "--backend must be 'local' or 'dask'"),
+    ],
+)
+def test_bad_options_fail_in_one_line_before_writing(tmp_path: Path, args, message):
+    out = tmp_path / "never"
+    result = CliRunner().invoke(app, ["reproduce", "quadrotor", "--quick", "--out", str(out), "--quiet", *args])
+    assert result.exit_code == 2
+    assert message in result.output
+    assert "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_unwritable_out_folder(tmp_path: Path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    result = CliRunner().invoke(app, ["reproduce", "quadrotor", "--quick", "--out", str(blocker / "out"), "--quiet", *TINY])
+    assert result.exit_code == 2
+    assert "error:" in result.output and "Traceback" not in result.output
+    assert len([line for line in result.output.splitlines() if line.strip()]) == 1
+
+
+def test_folder_with_another_configuration_is_refused(quick_run: Path):
+    before = (quick_run / "results.parquet").read_bytes()
+    result = CliRunner().invoke(app, ["reproduce", "quadrotor", "--quick", "--out", str(quick_run), "--quiet",
+                                      *TINY, "--set", "exec_epsilon=0.2"])
+    assert result.exit_code == 2
+    assert "exec_epsilon" in result.output and "--force" in result.output
+    assert (quick_run / "results.parquet").read_bytes() == before

@@ -1,0 +1,111 @@
+"""Figures and report written from a synthetic run folder: files, determinism, self-containment."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from salrl.reporting._synthetic import write_synthetic_run
+from salrl.reporting.claims import DOES_NOT_HOLD, VERDICTS, evaluate_claims
+from salrl.reporting.figures import FIGURES, write_figures
+from salrl.reporting.report import build_report, write_report
+
+EXPECTED = ["fig3", "fig4", "fig5a", "fig5b", "fig5c", "fig5d", "fig6a", "fig6b", "fig6c", "fig6d", "fig7", "fig4_2"]
+CORRIDOR_CLAIM = {"id": "K1", "section": "3.5", "claim": "Corridor AL reaches about 70 % success",
+                  "measured": {"success": {"mean": 0.68, "lo": 0.61, "hi": 0.74}}, "verdict": DOES_NOT_HOLD,
+                  "rule": "CI of the success rate against 0.7"}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run")
+    write_synthetic_run(out, np.random.default_rng(0), n_seeds=3, iterations=4)
+    build_report(out, np.random.default_rng(1), extra_claims=[CORRIDOR_CLAIM],
+                 extra_sections=[{"title": "Corridor study", "text": "Chapter 3 results.",
+                                  "figures": [out / "figures" / "fig7.png"]}])
+    return out
+
+
+def test_every_figure_is_written_as_png_and_svg(run_dir):
+    assert list(FIGURES) == EXPECTED
+    for stem in EXPECTED:
+        png, svg = run_dir / "figures" / f"{stem}.png", run_dir / "figures" / f"{stem}.svg"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", stem
+        assert png.stat().st_size > 10_000, stem
+        text = svg.read_text()
+        assert text.lstrip().startswith("<?xml") and "</svg>" in text, stem
+        assert "<dc:date>" not in text  # no timestamp: deterministic
+    assert not list((run_dir / "figures").glob("*.tmp")) and not list(run_dir.glob(".*tmp"))
+
+
+def test_svg_output_is_deterministic_and_independent_of_the_other_figures(run_dir, tmp_path):
+    for name in ("results.parquet", "manifest.json", "traces.npz"):
+        shutil.copy(run_dir / name, tmp_path / name)
+    _, figures_rng = np.random.default_rng(1).spawn(2)  # the generator build_report gave write_figures
+    only = ["fig3", "fig5b", "fig4_2"]
+    paths = write_figures(tmp_path, figures_rng, only=only)
+    assert sorted(p.name for p in paths) == sorted(f"{s}.{e}" for s in only for e in ("png", "svg"))
+    for stem in only:
+        assert (tmp_path / "figures" / f"{stem}.svg").read_bytes() == (run_dir / "figures" / f"{stem}.svg").read_bytes()
+    with pytest.raises(ValueError, match="unknown figures"):
+        write_figures(tmp_path, np.random.default_rng(0), only=["fig99"])
+
+
+def test_missing_traces_warn_but_still_write_the_figure(run_dir, tmp_path):
+    for name in ("results.parquet", "manifest.json"):
+        shutil.copy(run_dir / name, tmp_path / name)
+    with pytest.warns(UserWarning, match="traces.npz"):
+        paths = write_figures(tmp_path, np.random.default_rng(0), only=["fig3"])
+    assert all(p.stat().st_size > 0 for p in paths)
+    with pytest.raises(FileNotFoundError):
+        write_figures(tmp_path / "nowhere", np.random.default_rng(0))
+
+
+def test_report_md_lists_every_claim_with_its_verdict_and_links_the_figures(run_dir):
+    md = (run_dir / "report.md").read_text()
+    claims = json.loads((run_dir / "claims.json").read_text())["claims"]
+    assert [c["id"] for c in claims] == [f"C{k}" for k in range(1, 9)] + ["K1"]
+    rows = {line.split("|")[1].strip(): line for line in md.splitlines() if re.match(r"^\| (C\d|K\d) \|", line)}
+    assert set(rows) == {c["id"] for c in claims}
+    for c in claims:
+        assert f"**{c['verdict']}**" in rows[c["id"]]
+        assert c["verdict"] in VERDICTS
+    assert "**does not hold**" in rows["K1"] and "0.68 [0.61, 0.74]" in rows["K1"]
+    for stem in EXPECTED:
+        assert f"(figures/{stem}.png)" in md and f"(figures/{stem}.svg)" in md
+    assert "## Corridor study" in md and "## Run" in md
+
+
+def test_report_html_is_self_contained_and_embeds_the_figures(run_dir):
+    page = (run_dir / "report.html").read_text()
+    assert not re.search(r"https?://", page)
+    assert "<link" not in page and "<script" not in page and "@import" not in page
+    sources = re.findall(r'src="([^"]*)"', page)
+    assert sources and all(s.startswith("data:image/png;base64,") for s in sources)
+    assert len(sources) == len(EXPECTED) + 1  # + the corridor section's figure
+    for c in json.loads((run_dir / "claims.json").read_text())["claims"]:
+        assert f"<td>{c['id']}</td>" in page
+    assert page.count('class="verdict does-not-hold"') == 1  # only the corridor claim
+
+
+def test_write_report_reflects_changed_claims_and_validates_input(run_dir, tmp_path):
+    import pyarrow.parquet as pq
+
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    manifest["demonstrations"]["bad"]["performance"] = 150.0
+    claims = evaluate_claims(pq.read_table(run_dir / "results.parquet"), manifest, np.random.default_rng(0))
+    figs = [run_dir / "figures" / "fig7.png", run_dir / "figures" / "fig7.svg"]
+    md, page = write_report(tmp_path, claims, figs, manifest=manifest)
+    c3 = next(line for line in md.read_text().splitlines() if line.startswith("| C3 |"))
+    assert "**does not hold**" in c3
+    assert page.read_text().count("data:image/png;base64,") == 1
+    assert json.loads((tmp_path / "claims.json").read_text())["summary"][DOES_NOT_HOLD] >= 1
+    with pytest.raises(FileNotFoundError):
+        write_report(tmp_path, claims, [tmp_path / "absent.png"])
+    with pytest.raises(ValueError, match="lacks"):
+        write_report(tmp_path, claims, figs, extra_claims=[{"id": "K9"}])
