@@ -133,6 +133,10 @@ def _new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (6.4
 
 
 def _save(fig: Figure, fig_dir: Path, stem: str) -> list[Path]:
+    # Lay the figure out once, then freeze it: constrained layout would otherwise be solved again
+    # on every draw of every format, which is most of the report's time.
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
     paths = []
     for fmt, kw in (("png", {"dpi": _PNG_DPI, "metadata": _PNG_METADATA}), ("svg", {"metadata": _SVG_METADATA})):
         buf = io.BytesIO()
