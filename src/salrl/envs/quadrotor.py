@@ -357,7 +357,7 @@ class Quadrotor1DEnv(gym.Env):
         super().reset(seed=seed)
         state = None if options is None else options.get("state")
         if state is None:
-            state = int(self._kernel.uniform_int(self.np_random, self.config.n_states))
+            state = int(self._kernel.uniform_int(self.np_random.random(), self.config.n_states))
         elif not 0 <= int(state) < self.config.n_states:
             raise ValueError(f"reset: state {state} outside [0, {self.config.n_states - 1}]")
         self._place(int(state))
@@ -371,7 +371,7 @@ class Quadrotor1DEnv(gym.Env):
         self._state.t += 1
         if left:
             reward = self.config.crash_reward
-            self._place(int(self._kernel.uniform_int(self.np_random, self.config.n_states)))
+            self._place(int(self._kernel.uniform_int(self.np_random.random(), self.config.n_states)))
         else:
             self._state.z_m, self._state.v_m_s = float(z), float(v)
             reward = -abs(self.config.target_z_bin - self.config.split_state(self._obs())[0])

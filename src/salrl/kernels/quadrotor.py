@@ -3,19 +3,15 @@
 Everything here is small and pure: arrays and a ``numpy.random.Generator`` in, arrays out. The
 parameter vector ``p`` comes from :meth:`salrl.envs.quadrotor.QuadrotorConfig.kernel_params`, the
 only place the physics is defined. The Gymnasium environment calls :func:`integrate`,
-:func:`observe` and :func:`place_in_state` directly, and :func:`rollouts` draws its random numbers
+:func:`observe` and :func:`place_in_state` directly, and the rollout loops draw their random numbers
 with the same Generator calls in the same order, so a seeded env and a seeded kernel produce
 identical trajectories.
 
-:func:`rollouts` serves every use with one code path (issue: tabular learning core):
-
-* ``MODE_LEARN_HANDCRAFTED``: ε-greedy Q-learning on the RL baseline's reward (Section V.C);
-* ``MODE_LEARN_TABLE``: ε-greedy Q-learning on a reward table R(s, a) = w·φ(s, a) (Algorithm 1/2);
-* ``MODE_EXECUTE_TABLE``: execute a deterministic action table, with probability ε of a uniformly
-  random action (the seed's "stochastic policy execution", Section IV.B);
-* ``MODE_EXECUTE_STOCHASTIC``: execute a distribution per state (given as a cumulative table).
-
-For every trajectory it accumulates the discounted visit counts Σ_t γ^t [s_t = s, a_t = a] into one
+:func:`rollouts` serves every use with one code path, selected by ``mode``: ε-greedy Q-learning
+on the RL baseline's handcrafted reward (Section V.C) or on a reward table R(s, a) = w·φ(s, a)
+(Algorithms 1-2), and executing a deterministic or stochastic policy with probability ε of a
+uniformly random action (the seed's "stochastic policy execution", Section IV.B). For every
+trajectory it accumulates the discounted visit counts Σ_t γ^t [s_t = s, a_t = a] into one
 state-action table (from which any linear feature expectation, eq. 1, follows), its tracking
 error M_τ (eq. 10), its boundary crossings and, on request, its full record.
 """
@@ -44,11 +40,16 @@ from salrl.envs.quadrotor import (
     P_Z_MIN,
 )
 
-MODE_LEARN_HANDCRAFTED = 0
-MODE_LEARN_TABLE = 1
-MODE_EXECUTE_TABLE = 2
-MODE_EXECUTE_STOCHASTIC = 3
 
+
+MODE_LEARN_HANDCRAFTED = 0
+"""ε-greedy Q-learning on the RL baseline's handcrafted reward (Section V.C)."""
+MODE_LEARN_TABLE = 1
+"""ε-greedy Q-learning on a reward table R(s, a) = wᵀφ(s, a) (Algorithms 1-2)."""
+MODE_EXECUTE_TABLE = 2
+"""Execute a deterministic action table (with ε random actions: stochastic policy execution)."""
+MODE_EXECUTE_STOCHASTIC = 3
+"""Execute a distribution per state, given as cumulative probabilities."""
 
 @njit(cache=True, nogil=True)
 def _observe(z_min, scale_z, n_z, v_min, scale_v, n_v, z, v):
@@ -64,13 +65,15 @@ def observe(p, z, v):
 
 
 @njit(cache=True, nogil=True)
-def uniform_int(rng, n):
-    """A uniform integer in [0, n) from one ``rng.random()`` draw.
+def uniform_int(u, n):
+    """A uniform integer in [0, n) from one uniform draw ``u = rng.random()``.
 
     Numba's ``Generator.integers`` costs ~70 ns a call, ten times ``random()``; with n ≤ a few
-    hundred the bias of the floor is below 1e-13. The Gymnasium environment uses this too.
+    hundred the bias of the floor is below 1e-13. It takes the draw, not the Generator, so that
+    calling it in the hot loop passes no reference-counted object. The Gymnasium environment uses
+    it too.
     """
-    return min(int(rng.random() * n), n - 1)
+    return min(int(u * n), n - 1)
 
 
 @njit(cache=True, nogil=True)
@@ -114,111 +117,46 @@ def integrate(p, z, v, action):
 
 
 @njit(cache=True, nogil=True)
-def greedy_action(q, s, rng):
-    """argmax_a Q(s, a) with ties broken uniformly at random (SEED-NOTES item 9)."""
-    n_actions = q.shape[1]
-    if n_actions == 2:  # the quadrotor's case, written out: it is most of the loop's time
-        q0 = q[s, 0]
-        q1 = q[s, 1]
-        if q0 > q1:
-            return 0
-        if q1 > q0:
-            return 1
-        return uniform_int(rng, 2)
-    best = q[s, 0]
-    n_best = 1
-    for a in range(1, n_actions):
-        value = q[s, a]
-        if value > best:
-            best = value
-            n_best = 1
-        elif value == best:
-            n_best += 1
-    if n_best == 1:
-        for a in range(n_actions):
-            if q[s, a] == best:
-                return a
-    pick = uniform_int(rng, n_best)
-    for a in range(n_actions):
-        if q[s, a] == best:
-            if pick == 0:
-                return a
-            pick -= 1
-    return 0  # unreachable
-
-
-@njit(cache=True, nogil=True)
-def sample_action(cdf, s, rng):
-    """An action drawn from the cumulative distribution ``cdf[s]`` (inverse CDF, one uniform)."""
-    u = rng.random()
-    last = cdf.shape[1] - 1
-    for b in range(last):
-        if u < cdf[s, b]:
-            return b
-    return last
-
-
-@njit(cache=True, nogil=True)
-def max_value(q, s):
-    """max_a Q(s, a)."""
-    if q.shape[1] == 2:
-        return max(q[s, 0], q[s, 1])
-    best = q[s, 0]
-    for b in range(1, q.shape[1]):
-        best = max(best, q[s, b])
-    return best
-
-
-@njit(cache=True, nogil=True)
 def rollouts(
-    p,
-    start_states,
-    horizon,
-    mode,
-    q,
-    reward_table,
-    policy_table,
-    policy_cdf,
-    epsilon,
-    gamma,
-    alpha_table,
-    step_count,
-    rng,
-    counts,
-    measure_out,
-    crossings_out,
-    states_out,
-    actions_out,
-    rewards_out,
+    p, start_states, horizon, mode, q, reward_table, policy_table, policy_cdf, epsilon, gamma, alpha_table,
+    alpha_params, step_count, rng, counts, measure_out, crossings_out, states_out, actions_out, rewards_out,
 ):
-    """Run ``len(start_states)`` trajectories of ``horizon`` steps; see the module docstring.
+    """Run one trajectory of ``horizon`` steps per start state; see the module docstring for ``mode``.
 
-    In the learning modes ``q`` is updated in place (bootstrapping through resets and through the
-    horizon cut, SEED-NOTES items 5 and 9); ``step_count`` is the learner's step count before the
-    call and the new count is returned. The learning rate of step t is ``alpha_table[t − 1]``
-    (eq. 8 tabulated by :func:`salrl.rl.qlearning.alpha_schedule` until it reaches its floor),
-    and the table's last entry after its end. ``counts`` (n_states × n_actions)
-    receives Σ_τ Σ_t γ^t [s_t, a_t]. ``states_out``/``actions_out``/``rewards_out`` are filled when
-    they have a row per trajectory and ignored when they have zero rows. ``rewards_out`` holds the
-    environment's handcrafted reward of each step.
+    The quadrotor's two actions are assumed throughout (``q``, ``reward_table`` and ``policy_cdf``
+    have two columns).
+
+    Learning modes: ε-greedy Q-learning (greedy ties at random) updates ``q`` in place,
+    bootstrapping through resets and through the horizon cut (SEED-NOTES items 5 and 9). The
+    learning rate of the learner's step t is ``alpha_table[t − 1]`` (eq. 8 tabulated by
+    :func:`salrl.rl.qlearning.alpha_schedule`), and eq. 8 itself, max(α_min, α0·decay^(t−1)) with
+    ``alpha_params = (α0, decay, α_min)``, past the table's end. ``step_count`` is the learner's
+    step count before the call; the new count is returned.
+
+    Execution modes: the action table ``policy_table`` or the cumulative distributions
+    ``policy_cdf``, with probability ``epsilon`` of a uniformly random action.
+
+    Per trajectory: ``counts`` (n_states × 2) receives Σ_t γ^t [s_t, a_t], ``measure_out`` M_τ of
+    eq. 10, ``crossings_out`` the steps that left the range; ``states_out``, ``actions_out``,
+    ``rewards_out`` (the environment's rewards) are filled when they have one row per trajectory
+    and ignored when they have none.
+
+    Helpers called in the loop take scalars only: passing an array or the Generator to a numba
+    function costs reference-count updates on every call, which tripled this loop's time.
     """
-    n_actions = q.shape[1]
-    # The physics as locals: the compiler cannot keep p's entries in registers across the stores
-    # to q and counts (they might alias), and this loop runs a quarter of a billion times.
-    z_min, z_max, v_min, v_max, dt = p[P_Z_MIN], p[P_Z_MAX], p[P_V_MIN], p[P_V_MAX], p[P_DT]
-    scale_z, scale_v, nz = p[P_SCALE_Z], p[P_SCALE_V], int(p[P_NZ])
-    acc0, acc1, slope0, slope1 = p[P_ACC0], p[P_ACC0 + 1], p[P_SLOPE0], p[P_SLOPE0 + 1]
-    nv = int(p[P_NV])
-    target_z = int(p[P_TARGET_Z])
-    crash_reward = p[P_CRASH_REWARD]
     n_states = counts.shape[0]
-    n_alpha = alpha_table.shape[0]
+    # The physics as locals, so the compiler can keep it in registers: read from ``p`` it would
+    # be reloaded after every store to q or counts, which might alias p.
+    z_min, z_max, v_min, v_max, dt = p[P_Z_MIN], p[P_Z_MAX], p[P_V_MIN], p[P_V_MAX], p[P_DT]
+    scale_z, scale_v, n_z, n_v = p[P_SCALE_Z], p[P_SCALE_V], int(p[P_NZ]), int(p[P_NV])
+    acc0, acc1, slope0, slope1 = p[P_ACC0], p[P_ACC0 + 1], p[P_SLOPE0], p[P_SLOPE0 + 1]
+    target_z, crash_reward = int(p[P_TARGET_Z]), p[P_CRASH_REWARD]
     z_bin_of = np.empty(n_states, dtype=np.int64)
     for st in range(n_states):
-        z_bin_of[st] = st // nv
-    record = states_out.shape[0] > 0
-    record_rewards = rewards_out.shape[0] > 0
+        z_bin_of[st] = st // n_v
     learning = mode == MODE_LEARN_HANDCRAFTED or mode == MODE_LEARN_TABLE
+    n_alpha = alpha_table.shape[0]
+    record = states_out.shape[0] > 0
     t_global = step_count
     for i in range(start_states.shape[0]):
         s = start_states[i]
@@ -227,48 +165,44 @@ def rollouts(
         measure = 0
         crossings = 0
         for t in range(horizon):
-            # --- choose the action
+            # --- the action: ε-random, else greedy on Q (ties at random), else the policy's
             if epsilon > 0.0 and rng.random() < epsilon:
-                a = uniform_int(rng, n_actions)
+                a = uniform_int(rng.random(), 2)
             elif learning:
-                a = greedy_action(q, s, rng)
+                q0, q1 = q[s, 0], q[s, 1]
+                a = 0 if q0 > q1 else (1 if q1 > q0 else uniform_int(rng.random(), 2))
             elif mode == MODE_EXECUTE_TABLE:
                 a = policy_table[s]
             else:
-                a = sample_action(policy_cdf, s, rng)
-            # --- record (s_t, a_t)
+                a = 0 if rng.random() < policy_cdf[s, 0] else 1
             counts[s, a] += discount
             discount *= gamma
             measure += abs(target_z - z_bin_of[s])
-            if record:
-                states_out[i, t] = s
-                actions_out[i, t] = a
-            # --- environment step
-            acc_const = acc1 if a == 1 else acc0
-            acc_slope = slope1 if a == 1 else slope0
-            z1, v1, left = _integrate(acc_const, acc_slope, dt, z_min, z_max, v_min, v_max, z, v)
+            # --- the environment step (eq. 5; SEED-NOTES items 3 and 5)
+            z1, v1, left = _integrate(acc1 if a == 1 else acc0, slope1 if a == 1 else slope0, dt,
+                                      z_min, z_max, v_min, v_max, z, v)
             if left:
                 crossings += 1
-                s1 = uniform_int(rng, n_states)
+                s1 = uniform_int(rng.random(), n_states)
                 z, v = place_in_state(p, s1, rng)
                 env_reward = crash_reward
             else:
-                z = z1
-                v = v1
-                s1 = _observe(z_min, scale_z, nz, v_min, scale_v, nv, z, v)
+                z, v = z1, v1
+                s1 = _observe(z_min, scale_z, n_z, v_min, scale_v, n_v, z, v)
                 env_reward = -float(abs(target_z - z_bin_of[s1]))
-            if record_rewards:
+            if record:
+                states_out[i, t] = s
+                actions_out[i, t] = a
                 rewards_out[i, t] = env_reward
-            # --- Q-learning update (eq. 8), bootstrapping through resets and the horizon cut
+            # --- the Q-learning update (eq. 8 learning rate)
             if learning:
+                r = env_reward if mode == MODE_LEARN_HANDCRAFTED else reward_table[s, a]
                 t_global += 1
-                if mode == MODE_LEARN_HANDCRAFTED:
-                    r = env_reward
+                if t_global <= n_alpha:
+                    alpha = alpha_table[t_global - 1]
                 else:
-                    r = reward_table[s, a]
-                best_next = max_value(q, s1)
-                alpha = alpha_table[min(t_global, n_alpha) - 1]
-                q[s, a] += alpha * (r + gamma * best_next - q[s, a])
+                    alpha = max(alpha_params[2], alpha_params[0] * alpha_params[1] ** (t_global - 1))
+                q[s, a] += alpha * (r + gamma * max(q[s1, 0], q[s1, 1]) - q[s, a])
             s = s1
         measure_out[i] = measure
         crossings_out[i] = crossings
@@ -279,7 +213,7 @@ def rollouts(
 def simulate_actions(p, start_state, actions, rng, states_out, z_out, v_out, left_out):
     """Replay a fixed action sequence from ``start_state`` (for tests and time-trace figures).
 
-    Makes exactly the Generator calls of :func:`rollouts` and of the Gymnasium environment, so the
+    Makes exactly the Generator calls of the rollout loops and of the Gymnasium environment, so the
     three agree bit for bit. ``states_out[t]``, ``z_out[t]``, ``v_out[t]`` hold the state before
     action ``t``; index ``len(actions)`` holds the final state.
     """
@@ -293,7 +227,7 @@ def simulate_actions(p, start_state, actions, rng, states_out, z_out, v_out, lef
         z1, v1, left = integrate(p, z, v, actions[t])
         left_out[t] = left
         if left:
-            s = uniform_int(rng, n_states)
+            s = uniform_int(rng.random(), n_states)
             z, v = place_in_state(p, s, rng)
         else:
             z = z1

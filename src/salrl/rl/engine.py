@@ -32,9 +32,12 @@ from salrl.rl.qlearning import QLearner
 
 __all__ = ["RolloutBatch", "RolloutEngine", "QuadrotorEngine", "GymEngine"]
 
-# Read-only like the learners' tables, so that executing and learning share one compiled signature.
+# Stand-ins for the kernel arguments a mode does not read (one compiled signature for all modes).
+_NO_TABLE = np.zeros((1, 2))
+_NO_ACTIONS = np.zeros(1, dtype=np.int64)
 _NO_ALPHA = np.zeros(1)
 _NO_ALPHA.setflags(write=False)
+_NO_ALPHA_PARAMS = np.zeros(3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +63,21 @@ class RolloutBatch:
     def performance(self) -> float:
         """M(𝒯) of eq. 9: the mean of M_τ over the batch."""
         return float(self.measure.mean())
+
+
+def _check_gamma(gamma: float) -> float:
+    gamma = float(gamma)
+    if not 0.0 <= gamma < 1.0:  # also refuses NaN
+        raise ValueError(f"gamma must lie in [0, 1), got {gamma!r}")
+    return gamma
+
+
+def greedy_with_random_ties(q_row: np.ndarray, rng: np.random.Generator) -> int:
+    """argmax_a Q(s, a), ties broken uniformly at random with one draw (as the compiled kernel does)."""
+    best = np.flatnonzero(q_row == q_row.max())
+    if best.size == 1:
+        return int(best[0])
+    return int(best[min(int(rng.random() * best.size), best.size - 1)])
 
 
 class RolloutEngine(abc.ABC):
@@ -152,7 +170,7 @@ class QuadrotorEngine(RolloutEngine):
         self.n_states = self.config.n_states
         self.n_actions = self.config.n_actions
         self.horizon = self.config.horizon
-        self.gamma = float(gamma)
+        self.gamma = _check_gamma(gamma)
         self.measure_fn = TrackingError(self.config.target_z_bin, self.config.n_v_bins)
         self._params = self.config.kernel_params()
         self._initial_states = np.arange(self.n_states, dtype=np.int64)
@@ -164,62 +182,50 @@ class QuadrotorEngine(RolloutEngine):
     def env_config(self) -> dict[str, Any]:
         return self.config.to_dict()
 
-    def _run(self, mode, starts, rng, record, q, reward, table, cdf, epsilon, learner):
-        from salrl.kernels import quadrotor as kernel  # noqa: PLC0415  (compiles on first use)
-
-        n = starts.shape[0]
-        counts = np.zeros((self.n_states, self.n_actions))
-        measure = np.zeros(n)
-        crossings = np.zeros(n, dtype=np.int32)
+    def _buffers(self, n: int, record: bool):
         rows = n if record else 0
-        states = np.zeros((rows, self.horizon), dtype=np.int16)
-        actions = np.zeros((rows, self.horizon), dtype=np.int8)
-        rewards = np.zeros((rows, self.horizon), dtype=np.float32)
-        if learner is not None:
-            alpha_table, steps = learner.config.alpha_table(), learner.steps
-        else:
-            alpha_table, steps = _NO_ALPHA, 0
-        new_steps = kernel.rollouts(
-            self._params, starts, self.horizon, mode, q, reward, table, cdf, float(epsilon), self.gamma,
-            alpha_table, steps, rng, counts, measure, crossings, states, actions, rewards,
-        )
-        if learner is not None:
-            learner.steps = int(new_steps)
+        return (np.zeros((self.n_states, self.n_actions)), np.zeros(n), np.zeros(n, dtype=np.int32),
+                np.zeros((rows, self.horizon), dtype=np.int16), np.zeros((rows, self.horizon), dtype=np.int8),
+                np.zeros((rows, self.horizon), dtype=np.float32))
+
+    def _batch(self, starts, counts, measure, crossings, states, actions, rewards, record) -> RolloutBatch:
         dataset = None
         if record:
             dataset = TrajectoryDataset(
-                states=states, actions=actions, lengths=np.full(n, self.horizon, dtype=np.int32),
+                states=states, actions=actions, lengths=np.full(starts.shape[0], self.horizon, dtype=np.int32),
                 env_id=self.env_id, env_config=self.env_config(), n_states=self.n_states,
                 n_actions=self.n_actions, rewards=rewards,
             )
         return RolloutBatch(starts, measure, crossings, counts, dataset)
 
     def learn(self, learner, start_states, rng, reward=None, record=False):
-        from salrl.kernels.quadrotor import MODE_LEARN_HANDCRAFTED, MODE_LEARN_TABLE  # noqa: PLC0415
+        from salrl.kernels import quadrotor as kernel  # noqa: PLC0415  (compiles on first use)
 
         self.check_learner(learner)
         starts = self.check_starts(start_states)
-        reward = self.check_reward(reward)
-        mode = MODE_LEARN_HANDCRAFTED if reward is None else MODE_LEARN_TABLE
-        if reward is None:
-            reward = np.zeros((self.n_states, self.n_actions))
+        table = self.check_reward(reward)
         if not learner.q.flags.c_contiguous or learner.q.dtype != np.float64:
             learner.q = np.ascontiguousarray(learner.q, dtype=np.float64)
-        return self._run(mode, starts, rng, record, learner.q, reward,
-                         np.zeros(self.n_states, dtype=np.int64), np.zeros((self.n_states, self.n_actions)),
-                         learner.config.epsilon, learner)
+        mode = kernel.MODE_LEARN_HANDCRAFTED if table is None else kernel.MODE_LEARN_TABLE
+        out = self._buffers(starts.shape[0], record)
+        learner.steps = int(kernel.rollouts(
+            self._params, starts, self.horizon, mode, learner.q, _NO_TABLE if table is None else table,
+            _NO_ACTIONS, _NO_TABLE, float(learner.config.epsilon), self.gamma, learner.config.alpha_table(),
+            learner.config.alpha_params, learner.steps, rng, *out,
+        ))
+        return self._batch(starts, *out, record)
 
     def execute(self, policy, start_states, rng, epsilon=0.0, record=False):
-        from salrl.kernels.quadrotor import MODE_EXECUTE_STOCHASTIC, MODE_EXECUTE_TABLE  # noqa: PLC0415
+        from salrl.kernels import quadrotor as kernel  # noqa: PLC0415
 
         self.check_policy(policy, epsilon)
         starts = self.check_starts(start_states)
-        dummy = np.zeros((self.n_states, self.n_actions))
-        if policy.is_deterministic:
-            return self._run(MODE_EXECUTE_TABLE, starts, rng, record, dummy, dummy,
-                             policy.actions.astype(np.int64), dummy, epsilon, None)
-        return self._run(MODE_EXECUTE_STOCHASTIC, starts, rng, record, dummy, dummy,
-                         np.zeros(self.n_states, dtype=np.int64), policy.cdf(), epsilon, None)
+        mode = kernel.MODE_EXECUTE_TABLE if policy.is_deterministic else kernel.MODE_EXECUTE_STOCHASTIC
+        out = self._buffers(starts.shape[0], record)
+        kernel.rollouts(self._params, starts, self.horizon, mode, _NO_TABLE, _NO_TABLE,
+                        policy.actions.astype(np.int64), policy.cdf(), float(epsilon), self.gamma, _NO_ALPHA,
+                        _NO_ALPHA_PARAMS, 0, rng, *out)
+        return self._batch(starts, *out, record)
 
 
 class GymEngine(RolloutEngine):
@@ -269,12 +275,10 @@ class GymEngine(RolloutEngine):
             raise ValueError(f"start must be 'options', 'toy_text' or None, got {start!r}")
         if not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
-        if not 0.0 <= gamma < 1.0:
-            raise ValueError(f"gamma must lie in [0, 1), got {gamma!r}")
         self.n_states = int(self.env.observation_space.n)
         self.n_actions = int(self.env.action_space.n)
         self.horizon = int(horizon)
-        self.gamma = float(gamma)
+        self.gamma = _check_gamma(gamma)
         self.start = start
         self.measure_fn = measure or Return()
         spec = getattr(self.env, "spec", None)
@@ -348,24 +352,24 @@ class GymEngine(RolloutEngine):
         return RolloutBatch(starts, measure, crossings, counts, dataset)
 
     def learn(self, learner, start_states, rng, reward=None, record=False):
-        from salrl.kernels.quadrotor import greedy_action, uniform_int  # noqa: PLC0415
+        from salrl.kernels.quadrotor import uniform_int  # noqa: PLC0415
 
         self.check_learner(learner)
         starts = self.check_starts(start_states)
         reward = self.check_reward(reward)
         q, config = learner.q, learner.config
         alpha_table = config.alpha_table()
-        greedy, uniform = greedy_action.py_func, uniform_int.py_func
+        uniform = uniform_int.py_func
 
         def choose(s: int) -> int:
             if config.epsilon > 0.0 and rng.random() < config.epsilon:
-                return int(uniform(rng, self.n_actions))
-            return int(greedy(q, s, rng))
+                return int(uniform(rng.random(), self.n_actions))
+            return greedy_with_random_ties(q[s], rng)
 
         def update(s: int, a: int, r: float, s1: int, terminated: bool) -> None:
             learner.steps += 1
             t = learner.steps
-            alpha = alpha_table[min(t, alpha_table.shape[0]) - 1]
+            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else float(config.alpha(t))
             target = (reward[s, a] if reward is not None else r) + (0.0 if terminated else self.gamma * q[s1].max())
             q[s, a] += alpha * (target - q[s, a])
 
@@ -383,7 +387,7 @@ class GymEngine(RolloutEngine):
 
         def choose(s: int) -> int:
             if epsilon > 0.0 and rng.random() < epsilon:
-                return int(uniform(rng, self.n_actions))
+                return int(uniform(rng.random(), self.n_actions))
             if deterministic:
                 return int(table[s])
             return int(min(np.searchsorted(cdf[s], rng.random(), side="right"), self.n_actions - 1))

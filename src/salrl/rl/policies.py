@@ -94,8 +94,17 @@ class PolicyMixture:
     weights: np.ndarray
 
     def __post_init__(self) -> None:
+        if len(self.policies) == 0:
+            raise ValueError("a mixture needs at least one member policy")
+        for j, member in enumerate(self.policies):
+            if not isinstance(member, Policy):
+                raise TypeError(f"mixture member {j} is a {type(member).__name__}, not a Policy")
+            if member.probs.shape != self.policies[0].probs.shape:
+                raise ValueError(
+                    f"mixture member {j} has shape {member.probs.shape}, member 0 {self.policies[0].probs.shape}"
+                )
         weights = np.asarray(self.weights, dtype=np.float64)
-        if weights.shape != (len(self.policies),) or len(self.policies) == 0:
+        if weights.shape != (len(self.policies),):
             raise ValueError("a mixture needs one weight per member policy")
         if np.any(weights < -1e-12) or not np.isclose(weights.sum(), 1.0, atol=1e-9):
             raise ValueError("mixture weights must be non-negative and sum to 1")

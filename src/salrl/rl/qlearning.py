@@ -48,15 +48,29 @@ class QLearningConfig:
             raise ValueError("Q-learning: q_init must be finite")
 
     def alpha(self, t: int | np.ndarray) -> float | np.ndarray:
-        """Eq. 8: α_t = max(α_min, α0 · decay^(t−1)) for the learner's step t ≥ 1."""
-        return np.maximum(self.alpha_min, self.alpha0 * self.alpha_decay ** (np.asarray(t) - 1.0))
+        """Eq. 8: α_t = max(α_min, α0 · decay^(t−1)) for the learner's step t ≥ 1.
+
+        Read from :meth:`alpha_table` where it reaches, so it is exactly the rate the learners use.
+        """
+        t = np.asarray(t, dtype=np.int64)
+        if np.any(t < 1):
+            raise ValueError("the learning rate of eq. 8 is defined for steps t >= 1")
+        table = self.alpha_table()
+        formula = np.maximum(self.alpha_min, self.alpha0 * self.alpha_decay ** (t - 1.0))
+        inside = t <= table.shape[0]
+        return np.where(inside, table[np.minimum(t, table.shape[0]) - 1], formula)
+
+    @property
+    def alpha_params(self) -> np.ndarray:
+        """(α0, decay, α_min): eq. 8 for the steps past :meth:`alpha_table`."""
+        return np.array([self.alpha0, self.alpha_decay, self.alpha_min])
 
     def alpha_table(self) -> np.ndarray:
         """Eq. 8 tabulated for t = 1, 2, … until it reaches its floor (shared, read-only)."""
         return alpha_schedule(self.alpha0, self.alpha_decay, self.alpha_min)
 
 
-#: Longest learning-rate table built; past its end the learners keep its last entry.
+#: Longest learning-rate table built; past its end the learners evaluate eq. 8 directly.
 _MAX_ALPHA_TABLE = 5_000_000
 
 
@@ -65,8 +79,8 @@ def alpha_schedule(alpha0: float, decay: float, alpha_min: float) -> np.ndarray:
     """α_t of eq. 8 for t = 1..n, n the first step at which it reaches α_min (capped at 5 million).
 
     Tabulating once makes the compiled loop exact (the same ``pow`` as eq. 8) without a ``pow`` per
-    step. The learners use the last entry for every step past the table: α_min once the floor is
-    reached, α0 for a constant rate (``decay = 1``).
+    step. Past the table (the floor reached, or 5 million steps) the learners evaluate eq. 8
+    directly, which gives α_min once the floor is reached and α0 for a constant rate (decay = 1).
     """
     if decay >= 1.0 or alpha0 <= alpha_min:
         n = 1

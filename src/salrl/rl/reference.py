@@ -38,15 +38,14 @@ def reference_q_learning(
             if cfg.epsilon > 0.0 and rng.random() < cfg.epsilon:
                 a = min(int(rng.random() * n_actions), n_actions - 1)
             else:
-                best = q[s].max()
-                ties = np.flatnonzero(q[s] == best)
+                ties = np.flatnonzero(q[s] == q[s].max())
                 a = int(ties[0]) if ties.size == 1 else int(ties[min(int(rng.random() * ties.size), ties.size - 1)])
             s1, r, _, truncated, _ = env.step(a)
             if reward is not None:
                 r = reward[s, a]
             learner.steps += 1
             t = learner.steps
-            alpha = alpha_table[min(t, alpha_table.shape[0]) - 1]
+            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else float(cfg.alpha(t))
             q[s, a] += alpha * (r + cfg.gamma * q[s1].max() - q[s, a])
             s = s1
     return learner.steps
