@@ -24,7 +24,7 @@ from typing import Any, Literal
 import numpy as np
 
 from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
-from salrl.al.projection import fuse_policies, mixture_weights, projection_sequence
+from salrl.al.projection import mixture_weights, projection_sequence, vote
 from salrl.data.trajectories import TrajectoryDataset
 from salrl.rl.engine import RolloutBatch, RolloutEngine
 from salrl.rl.evaluation import Evaluation, evaluate, evaluate_mixture, feature_expectation
@@ -53,9 +53,15 @@ class ALConfig:
     lambda_mode: Literal["clip", "raw"] = "clip"
     """Move μ̄ with the clipped (default) or the raw λ (SEED-NOTES 14)."""
     tolerance: float | None = None
-    """Stop early once ‖μ_D − μ̄_i‖ ≤ tolerance (the e of Algorithm 1); None: never."""
+    """Stop early once ‖μ_D − μ̄_i‖ ≤ tolerance (the e of Algorithm 1), or the margin t^(i) ≤ tolerance
+    with max-margin (the ε of Algorithm 5); None: never."""
     mixture_evaluation: Literal["expected", "sampled"] = "expected"
     """AL-Proj's performance: the expectation Σ p_j M(π_j), or executed by sampling (SEED-NOTES 16)."""
+    weight_method: Literal["projection", "max-margin"] = "projection"
+    """How w is computed: the projection method (Algorithm 1) or the max-margin program (Algorithm 5)."""
+    mixture: Literal["projection", "hull-qp"] = "projection"
+    """Weights p_j of ρ_i and of the vote: eq. 2 from the λ's, or Abbeel & Ng's post-processing QP
+    (the point of the convex hull of μ_0..μ_i closest to μ_D)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.iterations, int) or self.iterations < 0:
@@ -68,6 +74,10 @@ class ALConfig:
             raise ValueError(f"tolerance must be non-negative, got {self.tolerance!r}")
         if self.mixture_evaluation not in ("expected", "sampled"):
             raise ValueError(f"mixture_evaluation must be 'expected' or 'sampled', got {self.mixture_evaluation!r}")
+        if self.weight_method not in ("projection", "max-margin"):
+            raise ValueError(f"weight_method must be 'projection' or 'max-margin', got {self.weight_method!r}")
+        if self.mixture not in ("projection", "hull-qp"):
+            raise ValueError(f"mixture must be 'projection' or 'hull-qp', got {self.mixture!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -140,12 +150,19 @@ class PolicyBook:
         self.tables.append(policy.actions.astype(np.int64))
         self.evaluations.append(evaluation)
 
+    def weights(self, coefficients: np.ndarray, target_mu: np.ndarray) -> np.ndarray:
+        """p_0..p_i: eq. 2 from κ_1..κ_i, or the hull QP's mixing probabilities (``mixture="hull-qp"``)."""
+        if self.config.mixture == "hull-qp":
+            from salrl.al.maxmargin import closest_point_in_hull  # noqa: PLC0415
+
+            return closest_point_in_hull(target_mu, np.stack([e.mu for e in self.evaluations])).weights
+        return mixture_weights(coefficients)
+
     def reports(
-        self, coefficients: np.ndarray, demo_mu: np.ndarray, target_mu: np.ndarray, rng: np.random.Generator,
-    ) -> tuple[np.ndarray, np.ndarray, dict[str, PolicyReport]]:
-        """Evaluate π_i, ρ_i (eq. 2) and π̂_i (eq. 4) for the current coefficients κ_1..κ_i."""
-        p = mixture_weights(coefficients)
-        fused = fuse_policies(np.stack(self.tables), coefficients, self.engine.n_actions)
+        self, p: np.ndarray, demo_mu: np.ndarray, target_mu: np.ndarray, rng: np.random.Generator,
+    ) -> tuple[np.ndarray, dict[str, PolicyReport]]:
+        """Evaluate π_i, ρ_i (eq. 2) and π̂_i (the vote of eq. 4) for the weights p_0..p_i."""
+        fused = vote(np.stack(self.tables), p, self.engine.n_actions)
         rl_eval = self.evaluations[-1]
         if self.config.mixture_evaluation == "sampled":
             mixture = PolicyMixture(tuple(Policy.from_actions(t, self.engine.n_actions) for t in self.tables), p)
@@ -162,7 +179,7 @@ class PolicyBook:
                 crossings=e.crossings,
             )
 
-        return p, fused, {"rl": report(rl_eval), "proj": report(proj_eval), "pfp": report(pfp_eval)}
+        return fused, {"rl": report(rl_eval), "proj": report(proj_eval), "pfp": report(pfp_eval)}
 
 
 # ---------------------------------------------------------------------- Algorithm 1
@@ -209,7 +226,13 @@ def run_apprenticeship(
     learner = None
     mu_bar = evaluation.mu
     for i in range(1, config.iterations + 1):
-        w = demo_mu - mu_bar                                                     # line 7
+        if config.weight_method == "max-margin":                                 # Algorithm 5
+            from salrl.al.maxmargin import max_margin_weights  # noqa: PLC0415
+
+            solution = max_margin_weights(demo_mu, np.stack(mus))
+            w, margin = solution.w, solution.margin
+        else:
+            w, margin = demo_mu - mu_bar, np.nan                                 # line 7
         policy, learner, _ = train_iteration_policy(engine, features, w, learner, config, rng)  # line 8
         evaluation = evaluate(engine, policy, features, rng)                     # line 9
         book.add(policy, evaluation)
@@ -217,15 +240,18 @@ def run_apprenticeship(
         trajectories += config.train_trajectories + engine.initial_states.shape[0]
         seq = projection_sequence(np.stack(mus), demo_mu, config.lambda_mode)    # lines 10-11
         mu_bar = seq.mu_bar[-1]
-        p, fused, reports = book.reports(seq.clipped, demo_mu, demo_mu, rng)
+        p = book.weights(seq.clipped, demo_mu)
+        fused, reports = book.reports(p, demo_mu, demo_mu, rng)
         history.append(IterationRecord(
             iteration=i, trajectories=trajectories, w=w, mu=evaluation.mu, mu_bar=mu_bar, target_mu=demo_mu,
             lambda_raw=float(seq.raw[-1]), lambda_clipped=float(seq.clipped[-1]), coefficients_raw=seq.raw,
-            mixture=p, policy=book.tables[-1], fused=fused, reports=reports,
+            mixture=p, policy=book.tables[-1], fused=fused, reports=reports, margin=float(margin),
         ))
         if callback:
             callback(history[-1])
-        if config.tolerance is not None and np.linalg.norm(demo_mu - mu_bar) <= config.tolerance:
-            break
+        if config.tolerance is not None:
+            gap = margin if config.weight_method == "max-margin" else np.linalg.norm(demo_mu - mu_bar)
+            if gap <= config.tolerance:
+                break
     return ApprenticeshipResult(algorithm="al", demo_mu=demo_mu, history=history,
                                 config=config.to_dict(), n_actions=engine.n_actions)

@@ -74,6 +74,8 @@ class IterationRecord:
     """``rl``, ``proj``, ``pfp`` evaluations."""
     buffer: dict[str, float] = field(default_factory=dict)
     """SAL buffer diagnostics (empty for AL)."""
+    margin: float = float("nan")
+    """t^(i) of Algorithm 5 when w comes from the max-margin program; NaN otherwise."""
 
     @property
     def coefficients_out_of_range(self) -> int:
@@ -132,7 +134,7 @@ class ApprenticeshipResult:
         cols: dict[str, list] = {k: [] for k in (
             "method", "demo", "seed", "iteration", "trajectories", "performance", "fe_distance",
             "fe_distance_buffer", "fe_distance_bar", "crossings", "lambda_raw", "lambda_clipped",
-            "kappa_out_of_range", *BUFFER_COLUMNS)}
+            "kappa_out_of_range", "margin", *BUFFER_COLUMNS)}
         for record in self.history:
             bar_distance = float(np.linalg.norm(record.mu_bar - self.demo_mu))
             for kind in POLICY_KINDS:
@@ -150,6 +152,7 @@ class ApprenticeshipResult:
                 cols["lambda_raw"].append(record.lambda_raw)
                 cols["lambda_clipped"].append(record.lambda_clipped)
                 cols["kappa_out_of_range"].append(record.coefficients_out_of_range)
+                cols["margin"].append(record.margin)
                 for key in BUFFER_COLUMNS:
                     default = 0 if key == "buffer_replaced" else np.nan
                     cols[key].append(record.buffer.get(key, default))
@@ -170,7 +173,7 @@ class ApprenticeshipResult:
             arrays[name] = np.stack([getattr(r, name) for r in self.history]).astype(np.int64)
         for name in ("iteration", "trajectories"):
             arrays[name] = np.array([getattr(r, name) for r in self.history], dtype=np.int64)
-        for name in ("lambda_raw", "lambda_clipped"):
+        for name in ("lambda_raw", "lambda_clipped", "margin"):
             arrays[name] = np.array([getattr(r, name) for r in self.history], dtype=np.float64)
         tri = np.full((n, n), np.nan)
         mix = np.zeros((n, n))
@@ -218,6 +221,7 @@ class ApprenticeshipResult:
                 iteration=int(a["iteration"][i]), trajectories=int(a["trajectories"][i]), w=a["w"][i],
                 mu=a["mu"][i], mu_bar=a["mu_bar"][i], target_mu=a["target_mu"][i],
                 lambda_raw=float(a["lambda_raw"][i]), lambda_clipped=float(a["lambda_clipped"][i]),
+                margin=float(a["margin"][i]),
                 coefficients_raw=a["coefficients_raw"][i, :n_coef], mixture=a["mixture"][i, : i + 1],
                 policy=a["policy"][i], fused=a["fused"][i], reports=reports, buffer=buffer,
             ))

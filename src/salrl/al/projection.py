@@ -29,6 +29,7 @@ __all__ = [
     "mixture_weights",
     "fuse_policies",
     "fused_probabilities",
+    "vote",
 ]
 
 
@@ -130,10 +131,15 @@ def fuse_policies(action_tables: np.ndarray, coefficients: np.ndarray, n_actions
     action with weight p_j (the κ-weighted vote of Section III.B); among tied actions the one chosen
     by the newest policy that chose any of them wins (SEED-NOTES item 15).
     """
+    return vote(action_tables, mixture_weights(coefficients), n_actions)
+
+
+def vote(action_tables: np.ndarray, weights: np.ndarray, n_actions: int) -> np.ndarray:
+    """The weighted vote behind :func:`fuse_policies`, for any weights p_j over the policies."""
     tables = np.asarray(action_tables)
     if tables.ndim != 2:
         raise ValueError("action tables must be a 2-d array (policies, states)")
-    p = mixture_weights(coefficients)
+    p = np.asarray(weights, dtype=np.float64)
     if tables.shape[0] != p.shape[0]:
         raise ValueError(f"need one action table per weight: {p.shape[0]} weights, {tables.shape[0]} tables")
     n_policies, n_states = tables.shape

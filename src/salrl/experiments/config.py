@@ -50,6 +50,10 @@ class QuadrotorExperimentConfig:
     """Stop AL/SAL early once ‖μ_D − μ̄_i‖ ≤ tolerance (Algorithm 1's e; SEED-NOTES 13). None: never."""
     mixture_evaluation: Literal["expected", "sampled"] = "expected"
     """AL-Proj/SAL-Proj performance as an expectation or sampled (SEED-NOTES 16)."""
+    al_weight_method: Literal["projection", "max-margin"] = "projection"
+    """AL's w: the projection method (Algorithm 1) or the max-margin program (Algorithm 5)."""
+    mixture: Literal["projection", "hull-qp"] = "projection"
+    """Weights of ρ_i and of the PFP vote: eq. 2 from λ/κ, or Abbeel & Ng's hull QP."""
     exec_epsilon: float = 0.1
     """SAL's stochastic policy execution (SEED-NOTES 19)."""
     buffer_init: Literal["demo", "random", "union"] = "demo"
@@ -68,6 +72,7 @@ class QuadrotorExperimentConfig:
         if not 0 <= self.trace_start_state < self.env.n_states:
             raise ValueError(f"trace_start_state must lie in [0, {self.env.n_states - 1}], got {self.trace_start_state}")
         # Build the component configs once so that their own validation runs now.
+        self.al_config()
         self.sal_config()
         self.baseline_config()
 
@@ -78,10 +83,10 @@ class QuadrotorExperimentConfig:
     def _loop_settings(self) -> dict[str, Any]:
         return dict(iterations=self.iterations, train_trajectories=self.train_trajectories,
                     qlearning=self.qlearning, warm_start=self.warm_start, lambda_mode=self.lambda_mode,
-                    tolerance=self.tolerance, mixture_evaluation=self.mixture_evaluation)
+                    tolerance=self.tolerance, mixture_evaluation=self.mixture_evaluation, mixture=self.mixture)
 
     def al_config(self) -> ALConfig:
-        return ALConfig(**self._loop_settings())
+        return ALConfig(**self._loop_settings(), weight_method=self.al_weight_method)
 
     def sal_config(self) -> SALConfig:
         return SALConfig(**self._loop_settings(), exec_epsilon=self.exec_epsilon,

@@ -28,6 +28,7 @@ RESULT_COLUMNS: dict[str, tuple[pa.DataType, Any, str]] = {
     "lambda_raw": (pa.float64(), np.nan, "λ_i (AL) or κ_i (SAL) before clipping"),
     "lambda_clipped": (pa.float64(), np.nan, "the same clipped to [0, 1]"),
     "kappa_out_of_range": (pa.int64(), 0, "how many of λ_1..λ_i / κ_1..κ_i lie outside [0, 1]"),
+    "margin": (pa.float64(), np.nan, "AL with max-margin weights: t^(i) of Algorithm 5"),
     "buffer_replaced": (pa.int64(), 0, "SAL: buffer trajectories replaced this iteration"),
     "buffer_original_fraction": (pa.float64(), np.nan, "SAL: fraction of the buffer still from the demonstration"),
     "buffer_mean_measure": (pa.float64(), np.nan, "SAL: mean M_τ over the buffer"),

@@ -60,6 +60,8 @@ class SALConfig(ALConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.weight_method != "projection":
+            raise ValueError("SAL (Algorithm 2) computes w by the projection method; weight_method must be 'projection'")
         if not 0.0 <= self.exec_epsilon <= 1.0:
             raise ValueError(f"exec_epsilon must lie in [0, 1], got {self.exec_epsilon!r}")
         if self.buffer_init not in ("demo", "random", "union"):
@@ -153,7 +155,8 @@ def run_sal(
         mu_bar = seq.mu_bar[-1]
         # SAL-RL's diagnostic: π_i executed greedily (its ε-execution above is part of the budget).
         book.add(policy, evaluate(engine, policy, features, rng))
-        p, fused, reports = book.reports(seq.clipped, demo_mu, buffer_mu, rng)
+        p = book.weights(seq.clipped, buffer_mu)
+        fused, reports = book.reports(p, demo_mu, buffer_mu, rng)
         history.append(IterationRecord(
             iteration=i, trajectories=trajectories, w=w, mu=mus[-1], mu_bar=mu_bar, target_mu=buffer_mu,
             lambda_raw=float(seq.raw[-1]), lambda_clipped=float(seq.clipped[-1]), coefficients_raw=seq.raw,
