@@ -20,13 +20,16 @@ def _file_mode() -> int:
     return 0o666 & ~umask
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None], make_parents: bool = False) -> Path:
     """Write ``path`` through a temporary file in the same folder, fsync, then ``os.replace``.
 
     Either the complete new file is there or the previous state is untouched: an exception (or
-    Ctrl-C) during ``write`` removes the temporary file and re-raises.
+    Ctrl-C) during ``write`` removes the temporary file and re-raises. ``make_parents`` creates
+    missing parent folders first.
     """
     path = Path(path)
+    if make_parents:
+        path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     tmp = Path(tmp_name)
     try:
@@ -42,14 +45,15 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
     return path
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    return atomic_write(path, lambda fh: fh.write(data))
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, make_parents: bool = False) -> Path:
+    return atomic_write(path, lambda fh: fh.write(data), make_parents)
 
 
-def atomic_write_npz(path: str | os.PathLike[str], arrays: dict[str, np.ndarray], compressed: bool = False) -> Path:
+def atomic_write_npz(path: str | os.PathLike[str], arrays: dict[str, np.ndarray], compressed: bool = False,
+                     make_parents: bool = False) -> Path:
     """``np.savez`` (no object arrays, so loadable with ``allow_pickle=False``) written atomically."""
     for name, value in arrays.items():
         if np.asarray(value).dtype.hasobject:
             raise ValueError(f"array {name!r} has dtype object; it could only be loaded with pickle")
     save = np.savez_compressed if compressed else np.savez
-    return atomic_write(path, lambda fh: save(fh, **arrays))
+    return atomic_write(path, lambda fh: save(fh, **arrays), make_parents)

@@ -27,7 +27,7 @@ from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
 from salrl.al.projection import mixture_weights, projection_sequence, vote
 from salrl.data.trajectories import TrajectoryDataset
 from salrl.rl.engine import RolloutBatch, RolloutEngine
-from salrl.rl.evaluation import Evaluation, evaluate, evaluate_mixture, feature_expectation
+from salrl.rl.evaluation import Evaluation, evaluate, evaluate_mixture
 from salrl.rl.features import FeatureMap, discounted_counts
 from salrl.rl.policies import Policy, PolicyMixture
 from salrl.rl.qlearning import QLearner, QLearningConfig
@@ -95,13 +95,16 @@ def check_demonstration(demo: TrajectoryDataset, engine: RolloutEngine) -> None:
             f"demonstration has {demo.n_states} states × {demo.n_actions} actions, the environment "
             f"{engine.n_states} × {engine.n_actions}"
         )
-    expected = engine.env_config()
-    for key in sorted(set(expected) | set(demo.env_config)):
-        if demo.env_config.get(key) != expected.get(key):
-            raise ValueError(
-                f"demonstration's environment configuration differs at {key!r}: file has "
-                f"{demo.env_config.get(key)!r}, the environment in use has {expected.get(key)!r}"
-            )
+    from salrl.data.io import first_config_difference  # noqa: PLC0415
+
+    # Compared as JSON would store them (tuples and lists alike), so a file round trip always matches.
+    difference = first_config_difference(engine.env_config(), demo.env_config)
+    if difference is not None:
+        key, expected, found = difference
+        raise ValueError(
+            f"demonstration's environment configuration differs at {key!r}: the demonstration has "
+            f"{found!r}, the environment in use has {expected!r}"
+        )
 
 
 def demonstration_mu(demo: TrajectoryDataset, features: FeatureMap, gamma: float) -> np.ndarray:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 
 from salrl.rl.policies import Policy
+from salrl.utils import atomic_write_npz
 
 __all__ = ["PolicyReport", "IterationRecord", "ApprenticeshipResult", "POLICY_KINDS"]
 
@@ -190,16 +190,7 @@ class ApprenticeshipResult:
         header = {"format": HISTORY_FORMAT, "version": HISTORY_VERSION, "algorithm": self.algorithm,
                   "n_actions": self.n_actions, "config": self.config, "buffer_keys": buffer_keys}
         arrays["header"] = np.array(json.dumps(header, sort_keys=True))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write_npz(path, arrays, make_parents=True)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "ApprenticeshipResult":

@@ -193,7 +193,7 @@ def _support_guesses(weights: np.ndarray) -> list[np.ndarray]:
     """Supports {j: lambda_j > tau max(lambda)} for a few thresholds tau, largest support first."""
     top = float(np.max(weights))
     guesses: list[np.ndarray] = []
-    for tau in (1e-6, 1e-4, 1e-2):
+    for tau in (1e-6, 1e-4, 1e-2, 1e-1, 0.5):
         support = np.flatnonzero(weights > tau * top)
         if not any(np.array_equal(support, g) for g in guesses):
             guesses.append(support)

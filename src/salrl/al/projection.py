@@ -129,7 +129,7 @@ def fuse_policies(action_tables: np.ndarray, coefficients: np.ndarray, n_actions
 
     ``action_tables`` is (i + 1, n_states): the deterministic π_0..π_i. Each policy votes for its
     action with weight p_j (the κ-weighted vote of Section III.B); among tied actions the one chosen
-    by the newest policy that chose any of them wins (SEED-NOTES item 15).
+    by the newest policy with a non-zero weight that chose any of them wins (SEED-NOTES item 15).
     """
     return vote(action_tables, mixture_weights(coefficients), n_actions)
 
@@ -150,8 +150,9 @@ def vote(action_tables: np.ndarray, weights: np.ndarray, n_actions: int) -> np.n
     tied = votes >= best - 1e-12 * max(1.0, float(best.max()))
     fused = votes.argmax(axis=1)
     contested = np.flatnonzero(tied.sum(axis=1) > 1)
+    voters = np.flatnonzero(p > 0.0)[::-1]  # newest first; a policy with no weight casts no vote
     for s in contested:
-        for j in range(n_policies - 1, -1, -1):
+        for j in voters:
             if tied[s, tables[j, s]]:
                 fused[s] = tables[j, s]
                 break

@@ -44,11 +44,13 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, BinaryIO, Literal
+from typing import Any, Literal
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from salrl.utils import atomic_write
 
 __all__ = [
     "ConfigMismatchError",
@@ -244,21 +246,6 @@ def _lookup(value: Any, path: str) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
-    """Write ``path`` through a temporary file in the same folder and ``os.replace``."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "xb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with suppress(OSError):
-            tmp.unlink()
-        raise
-
-
 def _unit_paths(out_dir: Path, unit: Unit) -> tuple[Path, Path]:
     folder = Path(out_dir) / UNITS_DIRNAME
     return folder / f"{unit.key}.parquet", folder / f"{unit.key}.npz"
@@ -281,8 +268,8 @@ def _write_unit(out_dir: Path, unit: Unit, result: UnitResult) -> None:
         arrays[str(name)] = arr
     rows = result.rows
     rows_path, arrays_path = _unit_paths(out_dir, unit)
-    _atomic_write(arrays_path, lambda f: np.savez(f, **arrays))
-    _atomic_write(rows_path, lambda f: pq.write_table(rows, f))
+    atomic_write(arrays_path, lambda f: np.savez(f, **arrays))
+    atomic_write(rows_path, lambda f: pq.write_table(rows, f))
 
 
 def load_unit_arrays(out_dir: Path, unit: Unit) -> dict[str, np.ndarray]:
@@ -301,7 +288,7 @@ def _merge_results(out_dir: Path, units: list[Unit]) -> Path:
     sort_keys = [(c, "ascending") for c in SORT_COLUMNS if c in merged.column_names]
     merged = merged.sort_by(sort_keys)  # stable, and the input order is fixed too
     path = Path(out_dir) / RESULTS_NAME
-    _atomic_write(path, lambda f: pq.write_table(merged, f))
+    atomic_write(path, lambda f: pq.write_table(merged, f))
     return path
 
 
@@ -364,7 +351,7 @@ def _check_or_write_run_config(
         "config": json.loads(text),
     }
     payload = (json.dumps(record, indent=2, sort_keys=True, ensure_ascii=False) + "\n").encode("utf-8")
-    _atomic_write(config_path, lambda f: f.write(payload))
+    atomic_write(config_path, lambda f: f.write(payload))
 
 
 # --------------------------------------------------------------------------------------------

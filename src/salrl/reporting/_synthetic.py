@@ -12,10 +12,7 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 from collections.abc import Callable
-from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +20,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
+
+from salrl.utils import atomic_write_bytes
 
 __all__ = ["alter", "synthetic_results", "synthetic_traces", "write_synthetic_run"]
 
@@ -239,20 +238,6 @@ def synthetic_traces(rng: np.random.Generator | None = None, steps: int = 200, d
     return out
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
 def write_synthetic_run(
     out_dir: Path, rng: np.random.Generator | None = None, n_seeds: int = 3, iterations: int = 5
 ) -> tuple[pa.Table, dict[str, Any]]:
@@ -262,11 +247,11 @@ def write_synthetic_run(
     table, manifest = synthetic_results(n_seeds, iterations, rng)
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
-    _atomic_write_bytes(out_dir / "results.parquet", sink.getvalue().to_pybytes())
-    _atomic_write_bytes(out_dir / "manifest.json", (json.dumps(manifest, indent=2) + "\n").encode())
+    atomic_write_bytes(out_dir / "results.parquet", sink.getvalue().to_pybytes(), make_parents=True)
+    atomic_write_bytes(out_dir / "manifest.json", (json.dumps(manifest, indent=2) + "\n").encode(), make_parents=True)
     buf = io.BytesIO()
     np.savez(buf, **synthetic_traces(rng))
-    _atomic_write_bytes(out_dir / "traces.npz", buf.getvalue())
+    atomic_write_bytes(out_dir / "traces.npz", buf.getvalue(), make_parents=True)
     return table, manifest
 
 

@@ -15,11 +15,8 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 import warnings
 from collections.abc import Sequence
-from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +29,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from salrl.reporting.stats import bootstrap_ci, pivot
+from salrl.utils import atomic_write_bytes
 
 __all__ = [
     "DEMO_STYLE",
@@ -111,20 +109,6 @@ TRAJ_LABEL = "environment trajectories consumed"
 # --------------------------------------------------------------------------------------------
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
 def _new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (6.4, 4.2), **kw: Any):
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
@@ -142,7 +126,7 @@ def _save(fig: Figure, fig_dir: Path, stem: str) -> list[Path]:
         buf = io.BytesIO()
         fig.savefig(buf, format=fmt, **kw)
         path = fig_dir / f"{stem}.{fmt}"
-        _atomic_write_bytes(path, buf.getvalue())
+        atomic_write_bytes(path, buf.getvalue(), make_parents=True)
         paths.append(path)
     return paths
 

@@ -22,15 +22,14 @@ import html
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
-from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
 
+from salrl.utils import atomic_write_bytes
 from salrl.reporting.claims import VERDICTS, Claim, ClaimSettings, claims_to_json, evaluate_claims
 from salrl.reporting.figures import FIGURES, write_figures
 
@@ -62,20 +61,6 @@ dl.rules dd { margin-left: 1.2rem; }
 # --------------------------------------------------------------------------------------------
 # Writing
 # --------------------------------------------------------------------------------------------
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 # --------------------------------------------------------------------------------------------
@@ -280,9 +265,9 @@ def write_report(
     sections = _normalise_sections(extra_sections)
     run = _run_summary(manifest)
     md_path, html_path = out_dir / "report.md", out_dir / "report.html"
-    _atomic_write_text(out_dir / "claims.json", json.dumps(payload, indent=2, ensure_ascii=False) + "\n")
-    _atomic_write_text(md_path, _markdown(payload, figures, sections, run, out_dir))
-    _atomic_write_text(html_path, _html(payload, figures, sections, run))
+    atomic_write_bytes(out_dir / "claims.json", (json.dumps(payload, indent=2, ensure_ascii=False) + "\n").encode(), True)
+    atomic_write_bytes(md_path, _markdown(payload, figures, sections, run, out_dir).encode(), True)
+    atomic_write_bytes(html_path, _html(payload, figures, sections, run).encode(), True)
     return md_path, html_path
 
 

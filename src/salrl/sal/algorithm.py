@@ -37,7 +37,7 @@ from salrl.al.apprenticeship import (
 from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
 from salrl.al.projection import projection_sequence
 from salrl.data.trajectories import TrajectoryDataset
-from salrl.rl.engine import RolloutBatch, RolloutEngine
+from salrl.rl.engine import RolloutEngine
 from salrl.rl.evaluation import evaluate, evaluation_of
 from salrl.rl.features import FeatureMap
 from salrl.rl.measures import TrajectoryMeasure
@@ -70,9 +70,14 @@ class SALConfig(ALConfig):
             raise ValueError(f"buffer_size must be a positive integer, got {self.buffer_size!r}")
 
 
-def _measure(batch_or_data: TrajectoryDataset, measure: TrajectoryMeasure) -> np.ndarray:
-    d = batch_or_data
-    return np.asarray(measure(d.states, d.actions, d.rewards, d.lengths), dtype=np.float64)
+def _measure(data: TrajectoryDataset, measure: TrajectoryMeasure, what: str) -> np.ndarray:
+    try:
+        values = np.asarray(measure(data.states, data.actions, data.rewards, data.lengths), dtype=np.float64)
+    except Exception as exc:
+        raise ValueError(f"the trajectory measure {type(measure).__name__} failed on the {what}: {exc}") from exc
+    if values.shape != (data.n_trajectories,):
+        raise ValueError(f"the trajectory measure returned shape {values.shape} for {data.n_trajectories} {what}")
+    return values
 
 
 def _crossings_of(data: TrajectoryDataset, crash_reward: float | None) -> np.ndarray:
@@ -94,8 +99,10 @@ def run_sal(
 ) -> ApprenticeshipResult:
     """Run Algorithm 2; report SAL-RL (π_i), SAL-Proj (ρ_i) and SAL (π̂_i) every iteration.
 
-    ``measure`` is the external performance measure M_τ of a single trajectory (eq. 10 for the
-    quadrotor, the engine's own measure by default); its ``lower_is_better`` sets the direction.
+    ``measure`` is the external performance measure M_τ of a single trajectory that decides what
+    enters the buffer (eq. 10 for the quadrotor; the engine's own measure by default); its
+    ``lower_is_better`` sets the direction. The reported performances M use the engine's measure
+    (``engine.measure_fn``): give the engine the same measure to report what the buffer optimises.
     """
     config = config or SALConfig()
     measure = measure or engine.measure_fn
@@ -118,9 +125,11 @@ def run_sal(
     if config.buffer_init in ("demo", "union"):
         if demonstration.horizon != engine.horizon:
             raise ValueError(f"demonstration horizon {demonstration.horizon} differs from the environment's {engine.horizon}")
-        buffer.offer(demonstration, _measure(demonstration, measure), _crossings_of(demonstration, crash_reward), ORIGIN_DEMO)
+        buffer.offer(demonstration, _measure(demonstration, measure, "demonstration trajectories"),
+                     _crossings_of(demonstration, crash_reward), ORIGIN_DEMO)
     if config.buffer_init in ("random", "union"):
-        buffer.offer(batch0.trajectories, _measure(batch0.trajectories, measure), batch0.crossings, ORIGIN_RANDOM)
+        buffer.offer(batch0.trajectories, _measure(batch0.trajectories, measure, "random policy's trajectories"),
+                     batch0.crossings, ORIGIN_RANDOM)
     buffer_mu = buffer.feature_expectation(features, engine.gamma)
 
     trajectories = n0
@@ -148,7 +157,8 @@ def run_sal(
         # Offer 𝒯_i = 𝒯_i^train ∪ 𝒯_i^eval to 𝓑; μ_D(i).
         offered = TrajectoryDataset.concatenate([train.trajectories, eval_batch.trajectories])
         crossings = np.concatenate([train.crossings, eval_batch.crossings])
-        replaced = buffer.offer(offered, _measure(offered, measure), crossings, ORIGIN_RL).replaced
+        scores = _measure(offered, measure, "trajectories of this iteration")
+        replaced = buffer.offer(offered, scores, crossings, ORIGIN_RL).replaced
         buffer_mu = buffer.feature_expectation(features, engine.gamma)
         # Recompute every κ_j and μ̄_j against μ_D(i); π̂_i by PFP.
         seq = projection_sequence(np.stack(mus), buffer_mu, config.lambda_mode)
