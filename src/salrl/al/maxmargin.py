@@ -44,14 +44,15 @@ import scipy.optimize
 from numpy.typing import ArrayLike
 
 __all__ = [
-    "MaxMarginSolution",
     "HullProjection",
-    "max_margin_weights",
+    "MaxMarginSolution",
     "closest_point_in_hull",
+    "max_margin_weights",
 ]
 
 _SOLVERS: tuple[str, ...] = ("CLARABEL", "SCS")
 """Conic solvers tried in order for the max-margin problem; the first optimal one wins."""
+
 
 @dataclass(frozen=True)
 class MaxMarginSolution:
@@ -86,12 +87,18 @@ def _validate(mu_expert: ArrayLike, mus: ArrayLike) -> tuple[np.ndarray, np.ndar
     """Check and convert the inputs: mu_E of shape (d,), mus of shape (k, d), all finite."""
     mu_e = np.asarray(mu_expert, dtype=float)
     if mu_e.ndim != 1 or mu_e.size == 0:
-        raise ValueError(f"mu_expert must be a non-empty 1-d array of shape (d,), got shape {mu_e.shape}")
+        raise ValueError(
+            f"mu_expert must be a non-empty 1-d array of shape (d,), got shape {mu_e.shape}"
+        )
     m = np.asarray(mus, dtype=float)
     if m.size == 0:
-        raise ValueError("mus is empty: at least one policy's feature expectation mu^(0) is needed")
+        raise ValueError(
+            "mus is empty: at least one policy's feature expectation mu^(0) is needed"
+        )
     if m.ndim != 2:
-        raise ValueError(f"mus must be a 2-d array of shape (k, d), got shape {m.shape}")
+        raise ValueError(
+            f"mus must be a 2-d array of shape (k, d), got shape {m.shape}"
+        )
     if m.shape[1] != mu_e.shape[0]:
         raise ValueError(
             f"dimension mismatch: mu_expert has d={mu_e.shape[0]} features but mus has shape "
@@ -116,7 +123,9 @@ def _solve(attempts: list[tuple[str, cp.Problem]], what: str) -> tuple[str, cp.P
     errors: list[str] = []
     for name, problem in attempts:
         try:
-            with warnings.catch_warnings():  # "optimal_inaccurate" is reported in the status
+            with (
+                warnings.catch_warnings()
+            ):  # "optimal_inaccurate" is reported in the status
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
                 problem.solve(solver=name)
         except cp.error.SolverError as exc:
@@ -160,14 +169,19 @@ def _simplex_weights_on(r: np.ndarray, support: np.ndarray) -> np.ndarray | None
         c = float(np.max(np.abs(r_s))) or 1.0
         a = np.vstack([r_s, np.full((1, support.size), c)])
         lam_s, _ = scipy.optimize.nnls(a, np.append(v, c))
-        if np.linalg.norm(r_s @ lam_s - v) > 1e-10 * c or abs(lam_s.sum() - 1.0) > 1e-10:
+        if (
+            np.linalg.norm(r_s @ lam_s - v) > 1e-10 * c
+            or abs(lam_s.sum() - 1.0) > 1e-10
+        ):
             return None
     lam = np.zeros(r.shape[1])
     lam[support] = np.clip(lam_s, 0.0, None)
     return lam / lam.sum()
 
 
-def _refine(r: np.ndarray, supports: list[np.ndarray], scale: float) -> np.ndarray | None:
+def _refine(
+    r: np.ndarray, supports: list[np.ndarray], scale: float
+) -> np.ndarray | None:
     """Exact hull weights from a guess of their support, certified optimal; else None.
 
     Interior-point solutions are accurate to ~1e-8 in the objective, but along directions in which
@@ -205,10 +219,11 @@ def max_margin_weights(mu_expert: ArrayLike, mus: ArrayLike) -> MaxMarginSolutio
 
     Computes t^(i) = max_{w: ||w||_2 <= 1} min_j w^T (mu_E − mu^(j)) as the conic program
     ``max t s.t. w^T mu_E >= w^T mu^(j) + t for all j, ||w||_2 <= 1``, in the reduced
-    coordinates w = Q z of the module docstring (exact; r <= k variables whatever d is). When
-    t > 0 the interior-point w is then polished: the multipliers of the margin constraints are
-    the hull weights (duality, module docstring), and ``_refine`` turns their support into the
-    exact, certified optimum w = v/||v||, t = ||v||.
+    coordinates w = Q z of the module docstring (exact; r <= k variables whatever d is). The
+    interior-point w is then polished: the multipliers of the margin constraints are the hull
+    weights (duality, module docstring), and ``_refine`` turns their support into the exact,
+    certified optimum w = v/||v||, t = ||v|| (w = 0, t = 0 if v = 0), kept only if it attains at
+    least the solver's margin.
 
     Args:
         mu_expert: mu_E, shape (d,).
@@ -239,14 +254,17 @@ def max_margin_weights(mu_expert: ArrayLike, mus: ArrayLike) -> MaxMarginSolutio
     if lam is not None:
         v = r @ lam
         norm = float(np.linalg.norm(v))
-        z_new = v / norm if norm > 1e-12 * scale else np.zeros_like(v)  # v = 0: mu_E in the hull
+        # v = 0 certifies that mu_E is in the hull: w = 0, t = 0.
+        z_new = v / norm if norm > 1e-12 * scale else np.zeros_like(v)
         t_new = float(np.min(r.T @ z_new))
         # Keep the polish only if it attains at least the solver's own margin (its z rescaled
         # onto ||z|| <= 1): when ||v|| is tiny, normalising v can amplify the certificate's slack.
         t_raw = float(np.min(r.T @ z_opt)) / max(1.0, float(np.linalg.norm(z_opt)))
         if t_new >= t_raw - 1e-9 * scale:
             z_opt, margin = z_new, t_new
-    return MaxMarginSolution(w=q @ z_opt, margin=margin, status=str(problem.status), solver=solver)
+    return MaxMarginSolution(
+        w=q @ z_opt, margin=margin, status=str(problem.status), solver=solver
+    )
 
 
 def closest_point_in_hull(
@@ -283,7 +301,9 @@ def closest_point_in_hull(
         status = cp.OPTIMAL
     else:
         _, r = _reduced_basis(mu_e, m)
-        scale = float(np.max(np.abs(r))) or 1.0  # keep the QP well scaled for any units of mu
+        scale = (
+            float(np.max(np.abs(r))) or 1.0
+        )  # keep the QP well scaled for any units of mu
         x = cp.Variable(k)
         simplex = [x >= 0, cp.sum(x) == 1]
         # The norm itself (a second-order cone) for CLARABEL: an interior-point solver is accurate
@@ -300,9 +320,14 @@ def closest_point_in_hull(
         if lam is None:
             lam = np.where(raw < weight_tol, 0.0, raw)
             if lam.sum() <= 0.0:
-                raise RuntimeError(f"convex-hull projection QP returned no positive weight: {raw}")
+                raise RuntimeError(
+                    f"convex-hull projection QP returned no positive weight: {raw}"
+                )
             lam = lam / lam.sum()
     point = lam @ m
     return HullProjection(
-        weights=lam, point=point, distance=float(np.linalg.norm(mu_e - point)), status=str(status)
+        weights=lam,
+        point=point,
+        distance=float(np.linalg.norm(mu_e - point)),
+        status=str(status),
     )

@@ -22,7 +22,7 @@ import matplotlib
 import numpy as np
 
 from salrl.envs.corridor import ACTION_NAMES
-from salrl.reporting.figures import _RC, _new_figure, _save
+from salrl.reporting.figures import STYLE, new_figure, save_figure
 from salrl.reporting.stats import bootstrap_ci
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -60,8 +60,8 @@ def heatmap_figure(values: np.ndarray, title: str, colour_label: str, n_blocks: 
         values = np.repeat(values[:, None], len(ACTION_NAMES), axis=1)
     if values.shape != (2 * n_blocks, len(ACTION_NAMES)):
         raise ValueError(f"expected a ({2 * n_blocks}, 4) table, got {values.shape}")
-    with matplotlib.rc_context(_RC | {"axes.grid": False}):
-        fig, axes = _new_figure(1, 2, size=(7.0, 5.4))
+    with matplotlib.rc_context(STYLE | {"axes.grid": False}):
+        fig, axes = new_figure(1, 2, size=(7.0, 5.4))
         vmin, vmax = float(values.min()), float(values.max())
         if vmin == vmax:
             vmin, vmax = vmin - 1.0, vmax + 1.0
@@ -101,8 +101,8 @@ def success_figure(result: "CorridorStudyResult", rng: np.random.Generator):
     """Figure 3.8: success rate over training episodes per reward, mean and 95 % band over runs."""
     config = result.config
     window = config.smooth_window
-    with matplotlib.rc_context(_RC):
-        fig, axes = _new_figure(1, 1, size=(7.0, 4.4))
+    with matplotlib.rc_context(STYLE):
+        fig, axes = new_figure(1, 1, size=(7.0, 4.4))
         ax = axes[0, 0]
         for label in [str(s) for s in config.settings] + ["al", "irl"]:
             if label not in result.success:
@@ -146,5 +146,5 @@ def write_corridor_figures(result: "CorridorStudyResult", fig_dir: Path, rng: np
     }
     paths: list[Path] = []
     for stem, fig in figures.items():
-        paths.extend(_save(fig, fig_dir, stem))
+        paths.extend(save_figure(fig, fig_dir, stem))
     return paths

@@ -82,7 +82,7 @@ FIGURES: dict[str, str] = {
 }
 """Stem → caption of every figure :func:`write_figures` writes, in report order."""
 
-_RC = {
+STYLE: dict[str, Any] = {
     "svg.hashsalt": "salrl",
     "svg.fonttype": "path",
     "font.size": 9,
@@ -109,14 +109,14 @@ TRAJ_LABEL = "environment trajectories consumed"
 # --------------------------------------------------------------------------------------------
 
 
-def _new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (6.4, 4.2), **kw: Any):
+def new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (6.4, 4.2), **kw: Any):
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
     return fig, axes
 
 
-def _save(fig: Figure, fig_dir: Path, stem: str) -> list[Path]:
+def save_figure(fig: Figure, fig_dir: Path, stem: str) -> list[Path]:
     # Lay the figure out once, then freeze it: constrained layout would otherwise be solved again
     # on every draw of every format, which is most of the report's time.
     fig.canvas.draw()
@@ -186,7 +186,7 @@ def _finish(ax, title: str, xlabel: str, ylabel: str, drew: bool) -> None:
 
 
 def _learning_figure(table, manifest, rng, methods, demo, column, title, with_rl: bool) -> Figure:
-    fig, axes = _new_figure()
+    fig, axes = new_figure()
     ax = axes[0, 0]
     drew = False
     for method in methods:
@@ -200,7 +200,7 @@ def _learning_figure(table, manifest, rng, methods, demo, column, title, with_rl
 
 
 def _traces_figure(traces: dict[str, np.ndarray], policies: Sequence[tuple[str, str, str, str]], title: str) -> Figure:
-    fig, axes = _new_figure(2, 1, size=(6.4, 5.6), sharex=True)
+    fig, axes = new_figure(2, 1, size=(6.4, 5.6), sharex=True)
     specs = (("z_m", "height z (m)", "target_z_band"), ("z_dot_m_s", "vertical speed ż (m/s)", "target_z_dot_band"))
     drew = False
     for ax, (key, ylabel, band) in zip(axes[:, 0], specs):
@@ -224,7 +224,7 @@ def _traces_figure(traces: dict[str, np.ndarray], policies: Sequence[tuple[str, 
 
 
 def _fig4_2(table: pa.Table, method: str = "al-rl") -> Figure:
-    fig, axes = _new_figure(2, 2, size=(9.0, 5.6), sharex="col")
+    fig, axes = new_figure(2, 2, size=(9.0, 5.6), sharex="col")
     for col, demo in enumerate(("good", "bad")):
         top, bottom = axes[0, col], axes[1, col]
         curves = {c: pivot(table, method, demo, c) for c in ("fe_distance", "fe_distance_bar", "lambda_raw")}
@@ -281,7 +281,7 @@ def _load(out_dir: Path) -> tuple[pa.Table, dict[str, Any], dict[str, np.ndarray
 
 
 def _fig7(table: pa.Table, manifest: dict[str, Any], rng: np.random.Generator) -> Figure:
-    fig, axes = _new_figure(size=(7.0, 4.6))
+    fig, axes = new_figure(size=(7.0, 4.6))
     ax = axes[0, 0]
     drew = _curve(ax, table, "rl", "none", "performance", rng, x="trajectories")
     for method in ("al-pfp", "sal"):
@@ -337,10 +337,10 @@ def write_figures(out_dir: Path, rng: np.random.Generator, only: Sequence[str] |
     root = int(rng.integers(0, 2**63 - 1))
     fig_dir = out_dir / "figures"
     paths: list[Path] = []
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(STYLE):
         for k, stem in enumerate(FIGURES):
             if stem not in stems:
                 continue
             fig = builders[stem](np.random.default_rng([root, k]))
-            paths += _save(fig, fig_dir, stem)
+            paths += save_figure(fig, fig_dir, stem)
     return paths
