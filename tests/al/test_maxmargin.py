@@ -3,6 +3,8 @@ Abbeel & Ng 2004, Section 3 (salrl.al.maxmargin)."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -58,7 +60,9 @@ def test_weights_exact_where_a_constraint_is_inactive():
 def test_weights_exact_with_collinear_policies():
     # mu^(0..2) are collinear (affinely dependent); the optimum lies on their line.
     mu_e = np.array([-2.0, -2.0, -1.0])
-    mus = np.array([[1.0, -1.0, -1.0], [4.0, 1.0, -1.0], [-2.0, -3.0, -1.0], [-2.0, -4.0, 0.0]])
+    mus = np.array(
+        [[1.0, -1.0, -1.0], [4.0, 1.0, -1.0], [-2.0, -3.0, -1.0], [-2.0, -4.0, 0.0]]
+    )
     # The line through (-2,-3,-1) with direction (3,2,0); the foot of mu_E on it:
     foot = np.array([-2.0, -3.0, -1.0]) + (2.0 / 13.0) * np.array([3.0, 2.0, 0.0])
     dist = np.linalg.norm(mu_e - foot)
@@ -133,7 +137,9 @@ def instances(draw):
     return mu_e, mus
 
 
-_settings = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+_settings = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 @_settings
@@ -148,8 +154,10 @@ def test_hull_projection_properties(inst):
     dists = np.linalg.norm(mu_e - mus, axis=1)
     assert proj.distance <= dists.min() + tol
     # First-order optimality of a projection onto a convex set: (mu_E − p)^T (mu_j − p) <= 0.
+    # Loose bound: on near-degenerate instances (policies 1e-8 apart) the exact polish may be
+    # declined, and an interior-point p is only accurate to ~sqrt(solver tolerance).
     scale = 1.0 + np.max(np.abs(mu_e - mus))
-    assert np.max((mus - proj.point) @ (mu_e - proj.point)) <= 1e-7 * scale**2
+    assert np.max((mus - proj.point) @ (mu_e - proj.point)) <= 1e-4 * scale**2
 
 
 @_settings
@@ -168,6 +176,44 @@ def test_max_margin_properties_and_duality(inst):
     assert sol.margin == pytest.approx(hull.distance, abs=1e-5 * scale)
     # The returned w attains the hull distance: it is a maximiser, certified independently.
     assert np.min((mu_e - mus) @ sol.w) >= hull.distance - 1e-6 * scale
+
+
+def _reference_projection(mu_e, mus):
+    """Brute force: the best simplex-feasible affine-hull projection over all supports."""
+    best_dist, best_point = np.inf, None
+    k = len(mus)
+    for n in range(1, k + 1):
+        for support in itertools.combinations(range(k), n):
+            d = mu_e - mus[list(support)]
+            kkt = np.zeros((n + 1, n + 1))
+            kkt[:n, :n] = d @ d.T
+            kkt[:n, n] = kkt[n, :n] = 1.0
+            lam = np.linalg.lstsq(kkt, np.eye(n + 1)[n], rcond=None)[0][:n]
+            if np.all(lam >= -1e-12) and np.linalg.norm(d.T @ lam) < best_dist - 1e-12:
+                best_dist, best_point = np.linalg.norm(d.T @ lam), mu_e - d.T @ lam
+    return best_dist, best_point
+
+
+def test_polished_solutions_are_exact_on_generic_instances():
+    # The interior-point answers are accurate to ~1e-4 in w and p; the active-set polish makes
+    # them exact. Compared with brute force over all supports on seeded random instances.
+    rng = np.random.default_rng(12345)
+    for it in range(100):
+        d, k = int(rng.integers(1, 6)), int(rng.integers(1, 6))
+        if it % 2:  # integer points: many ties, duplicates and collinear policies
+            mus = rng.integers(-3, 4, (k, d)).astype(float)
+            mu_e = rng.integers(-3, 4, d).astype(float)
+        else:
+            mus, mu_e = rng.uniform(-10, 10, (k, d)), rng.uniform(-10, 10, d)
+        dist, point = _reference_projection(mu_e, mus)
+        proj = closest_point_in_hull(mu_e, mus)
+        np.testing.assert_allclose(proj.point, point, atol=1e-9)
+        sol = max_margin_weights(mu_e, mus)
+        assert sol.margin == pytest.approx(dist, abs=1e-9)
+        if dist > 1e-6:
+            np.testing.assert_allclose(sol.w, (mu_e - point) / dist, atol=1e-9)
+        else:
+            assert np.linalg.norm(sol.w) < 1e-6
 
 
 # --- bad input --------------------------------------------------------------------------------

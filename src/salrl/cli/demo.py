@@ -27,7 +27,7 @@ import typer
 from rich.table import Table
 
 from salrl.cli._common import console, err_console, fail
-from salrl.cli._sets import parse_set_options
+from salrl.settings import parse_set_options
 
 __all__ = ["register", "demo_app", "dataset_summary"]
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_type_hints
+from typing import Any, Literal
 
 from salrl.al.apprenticeship import ALConfig
-from salrl.cli._sets import coerce_value
+from salrl.settings import apply_overrides as _apply
 from salrl.envs.quadrotor import QuadrotorConfig
 from salrl.rl.baseline import BaselineConfig
 from salrl.rl.qlearning import QLearningConfig
@@ -116,33 +116,6 @@ class QuadrotorExperimentConfig:
         return cls(iterations=5, train_trajectories=300)
 
 
-_NESTED = {"env": QuadrotorConfig, "qlearning": QLearningConfig}
-
-
 def apply_overrides(config: QuadrotorExperimentConfig, pairs: Iterable[str] | None) -> QuadrotorExperimentConfig:
-    """``config`` with ``--set key=value`` overrides; unknown keys and bad values are named."""
-    top: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {name: {} for name in _NESTED}
-    top_fields = {f.name for f in dataclasses.fields(config)} - set(_NESTED)
-    hints = get_type_hints(type(config))
-    for pair in pairs or ():
-        key, sep, text = pair.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ValueError(f"--set {pair!r}: expected key=value")
-        prefix, dot, name = key.partition(".")
-        if dot and prefix in _NESTED:
-            cls = _NESTED[prefix]
-            fields = {f.name for f in dataclasses.fields(cls)}
-            if name not in fields:
-                raise ValueError(f"--set {key}: unknown key; {prefix}.* keys are {', '.join(sorted(fields))}")
-            nested[prefix][name] = coerce_value(text, get_type_hints(cls)[name], f"--set {key}")
-        elif key in top_fields:
-            top[key] = coerce_value(text, hints[key], f"--set {key}")
-        else:
-            valid = sorted(top_fields) + [f"{p}.<field>" for p in _NESTED]
-            raise ValueError(f"--set {key}: unknown key; valid keys: {', '.join(valid)}")
-    for prefix, values in nested.items():
-        if values:
-            top[prefix] = dataclasses.replace(getattr(config, prefix), **values)
-    return dataclasses.replace(config, **top)
+    """``config`` with ``--set key=value`` overrides (``env.`` and ``qlearning.`` reach the components)."""
+    return _apply(config, pairs)

@@ -175,40 +175,13 @@ class CorridorStudyConfig:
         return cls(env=env, irl=irl, **data)
 
 
-_NESTED = {"env": CorridorConfig, "irl": LPIRLConfig}
 
 
 def apply_corridor_overrides(config: CorridorStudyConfig, pairs: list[str] | tuple[str, ...] | None) -> CorridorStudyConfig:
     """``config`` with ``key=value`` overrides (``n_runs=5``, ``env.max_steps=50``, ``irl.l1_penalty=0``)."""
-    from typing import get_type_hints  # noqa: PLC0415
+    from salrl.settings import apply_overrides  # noqa: PLC0415
 
-    from salrl.cli._sets import coerce_value  # noqa: PLC0415
-
-    top: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {k: {} for k in _NESTED}
-    top_fields = {f.name for f in dataclasses.fields(config)} - set(_NESTED)
-    hints = get_type_hints(CorridorStudyConfig)
-    for pair in pairs or ():
-        key, sep, text = pair.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ValueError(f"--set corridor.{pair!r}: expected key=value")
-        prefix, dot, name = key.partition(".")
-        if dot and prefix in _NESTED:
-            cls = _NESTED[prefix]
-            names = {f.name for f in dataclasses.fields(cls)}
-            if name not in names:
-                raise ValueError(f"--set corridor.{key}: unknown key; corridor.{prefix}.* keys are {', '.join(sorted(names))}")
-            nested[prefix][name] = coerce_value(text, get_type_hints(cls)[name], f"--set corridor.{key}")
-        elif key in top_fields:
-            top[key] = coerce_value(text, hints[key], f"--set corridor.{key}")
-        else:
-            valid = sorted(top_fields) + [f"{p}.<field>" for p in _NESTED]
-            raise ValueError(f"--set corridor.{key}: unknown key; valid keys: {', '.join(valid)}")
-    for prefix, values in nested.items():
-        if values:
-            top[prefix] = dataclasses.replace(getattr(config, prefix), **values)
-    return dataclasses.replace(config, **top)
+    return apply_overrides(config, pairs, label="corridor.")
 
 
 # ---------------------------------------------------------------------- engines

@@ -18,6 +18,9 @@ field type             accepted text
 An unknown key, a malformed pair or a value of the wrong type raises ``ValueError`` naming the
 key; the configuration's own validation errors (``ValueError`` from ``__post_init__``) pass
 through unchanged. Commands turn either into one ``error:`` line with :func:`salrl.cli._common.fail`.
+
+:func:`apply_overrides` also reaches into nested configuration dataclasses with dotted keys
+(``env.physics=fixed-pair``, ``qlearning.epsilon=0.05``).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import typing
 from collections.abc import Iterable
 from typing import Any, Literal, TypeVar, Union, get_args, get_origin, get_type_hints
 
-__all__ = ["parse_set_options", "parse_set_pairs", "coerce_value"]
+__all__ = ["parse_set_options", "parse_set_pairs", "coerce_value", "apply_overrides"]
 
 T = TypeVar("T")
 
@@ -140,3 +143,34 @@ def parse_set_options(pairs: Iterable[str] | None, config_cls: type[T], base: T 
     if base is not None:
         return dataclasses.replace(base, **overrides)  # type: ignore[type-var]
     return config_cls(**overrides)
+
+
+def apply_overrides(config: T, pairs: Iterable[str] | None, label: str = "") -> T:
+    """``config`` (a frozen dataclass) with ``key=value`` overrides; ``a.b=value`` sets field ``b`` of
+    the nested dataclass field ``a``. Unknown keys and bad values are named in a ``ValueError``;
+    ``label`` prefixes the key in messages (``corridor.`` for the corridor study's settings).
+    """
+    grouped: dict[str, list[str]] = {}
+    direct: list[str] = []
+    nested_fields = {f.name for f in dataclasses.fields(config) if dataclasses.is_dataclass(getattr(config, f.name))}
+    for pair in pairs or ():
+        key, sep, _ = pair.partition("=")
+        prefix, dot, rest = key.strip().partition(".")
+        if not sep or not key.strip():
+            raise ValueError(f"--set {label}{pair!r}: expected key=value")
+        if dot and prefix in nested_fields:
+            grouped.setdefault(prefix, []).append(pair.strip()[len(prefix) + 1:])
+        else:
+            direct.append(pair)
+    try:
+        top = parse_set_pairs(direct, type(config))
+    except ValueError as exc:
+        valid = sorted(set(f.name for f in dataclasses.fields(config)) - nested_fields)
+        valid += [f"{name}.<field>" for name in sorted(nested_fields)]
+        message = str(exc).replace("--set ", f"--set {label}", 1)
+        if "unknown key" in message:
+            message = message.split(";")[0] + f"; valid keys: {', '.join(valid)}"
+        raise ValueError(message) from None
+    for name, sub_pairs in grouped.items():
+        top[name] = apply_overrides(getattr(config, name), sub_pairs, f"{label}{name}.")
+    return dataclasses.replace(config, **top)  # type: ignore[type-var]
