@@ -34,7 +34,9 @@ PATH = np.array([0, *range(10, 20)])
 
 @pytest.fixture(scope="module")
 def al_reward():
-    reward, result = run_al(CONFIG, np.random.default_rng(3))
+    """AL with an exact RL algorithm (planning on the model): its fixed point is a reward under which
+    the demonstrator is optimal. (With Q-learning inside, see the test of the loop below.)"""
+    reward, result = run_al(dataclasses.replace(CONFIG, al_inner_rl="planning"), np.random.default_rng(3))
     return reward, result
 
 
@@ -72,7 +74,8 @@ def test_q_learning_from_the_al_reward_reaches_the_optimal_policy(al_reward):
 
 def test_q_learning_inside_al_can_stop_on_a_reward_with_loops():
     """The diagnostic behind ``al_inner_rl``: a reward that Q-learning-inside-AL accepted, yet a loop pays more."""
-    config = dataclasses.replace(CONFIG, al_inner_rl="q-learning")
+    config = CONFIG
+    assert config.al_inner_rl == "q-learning"  # the thesis's model-free AL is the default
     reward, result = run_al(config, np.random.default_rng(1))
     assert np.linalg.norm(result.demo_mu - result.final.mu_bar) <= config.al_tolerance  # it stopped at μ_D
     optimal = demonstrator_optimal_states(ENV.model(), reward, DEMO, CONFIG.gamma)
@@ -134,7 +137,9 @@ def test_claims_are_computed_from_the_data(quick):
                    "corridor-al-reward-optimal"]
     by_id = {c["id"]: c for c in claims}
     assert by_id["corridor-irl-goal-only"]["verdict"] == "holds"
-    assert by_id["corridor-al-reward-optimal"]["verdict"] == "holds"
+    optimal = by_id["corridor-al-reward-optimal"]
+    n_ok, n_runs = optimal["measured"]["runs_demonstrator_optimal_everywhere"], optimal["measured"]["runs"]
+    assert optimal["verdict"] == ("holds" if n_ok == n_runs else "does not hold" if n_ok == 0 else "inconclusive")
     assert by_id["corridor-al-goal-pickup"]["measured"]["goal_identified_fraction"] == 1.0
     # Break the data and the verdicts follow.
     broken = dataclasses.replace(result, success={**result.success, "al": np.zeros_like(result.success["al"])})
@@ -162,7 +167,7 @@ def test_figures(quick, tmp_path):
 
 def test_overrides_and_config_round_trip():
     config = apply_corridor_overrides(CorridorStudyConfig(), ["n_runs=4", "env.max_steps=50", "irl.l1_penalty=0",
-                                                               "epsilon=0.9", "al_inner_rl=q-learning"])
+                                                               "epsilon=0.9", "al_inner_rl=planning"])
     assert config.n_runs == 4 and config.env.max_steps == 50 and config.irl.l1_penalty == 0.0
     assert config.qlearning.epsilon == 0.9 and config.qlearning.alpha_min == config.qlearning.alpha0 == 0.1
     assert CorridorStudyConfig.from_dict(config.to_dict()) == config

@@ -26,11 +26,12 @@ import numpy as np
 from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
 from salrl.al.projection import mixture_weights, projection_sequence, vote
 from salrl.data.trajectories import TrajectoryDataset
-from salrl.rl.engine import RolloutBatch, RolloutEngine
+from salrl.rl.engine import RolloutEngine
 from salrl.rl.evaluation import Evaluation, evaluate, evaluate_mixture
 from salrl.rl.features import FeatureMap, discounted_counts
 from salrl.rl.policies import Policy, PolicyMixture
-from salrl.rl.qlearning import QLearner, QLearningConfig
+from salrl.rl.algorithms import QLearningRL, RLAlgorithm
+from salrl.rl.qlearning import QLearningConfig
 
 __all__ = ["ALConfig", "run_apprenticeship", "demonstration_mu", "check_demonstration"]
 
@@ -45,11 +46,12 @@ class ALConfig:
     iterations: int = 20
     """Iterations run (SEED-NOTES 13: a fixed number replaces the printed stopping test)."""
     train_trajectories: int = 1000
-    """Training trajectories of the RL inside one iteration (Section V.C; random initial states)."""
+    """Default RL algorithm (Q-learning): training trajectories per iteration (Section V.C)."""
     qlearning: QLearningConfig = field(default_factory=QLearningConfig)
-    """The RL algorithm inside the loop (Section V.C)."""
+    """Default RL algorithm: the Q-learning settings (Section V.C)."""
     warm_start: bool = False
-    """Carry Q and the learning-rate schedule across iterations instead of computing π_i afresh (SEED-NOTES 10)."""
+    """Default RL algorithm: carry Q and the learning rate across iterations instead of computing
+    π_i afresh (SEED-NOTES 10)."""
     lambda_mode: Literal["clip", "raw"] = "clip"
     """Move μ̄ with the clipped (default) or the raw λ (SEED-NOTES 14)."""
     tolerance: float | None = None
@@ -122,23 +124,9 @@ def check_features(features: FeatureMap, engine: RolloutEngine) -> None:
 
 
 # ---------------------------------------------------------------------- shared loop pieces
-def train_iteration_policy(
-    engine: RolloutEngine, features: FeatureMap, w: np.ndarray, previous: QLearner | None,
-    config: ALConfig, rng: np.random.Generator, record: bool = False,
-) -> tuple[Policy, QLearner, RolloutBatch]:
-    """"Compute the optimal policy π_i with the RL algorithm when R = wᵀφ" (Algorithm 1 line 8, Algorithm 2).
-
-    A fresh Q-table and learning rate unless ``config.warm_start``; ``train_trajectories`` start
-    states drawn uniformly from 𝒮_0; π_i is the greedy policy of the learned Q (random ties).
-    """
-    reward = features.reward_table(w)
-    if config.warm_start and previous is not None:
-        learner = previous
-    else:
-        learner = QLearner.fresh(engine.n_states, engine.n_actions, config.qlearning)
-    starts = engine.sample_start_states(config.train_trajectories, rng)
-    batch = engine.learn(learner, starts, rng, reward=reward, record=record)
-    return Policy.greedy(learner.q, rng), learner, batch
+def default_rl(config: ALConfig) -> RLAlgorithm:
+    """The seed's RL algorithm: Q-learning with ``config``'s settings (Section V.C)."""
+    return QLearningRL(config.qlearning, config.train_trajectories, config.warm_start)
 
 
 class PolicyBook:
@@ -153,12 +141,13 @@ class PolicyBook:
         self.tables.append(policy.actions.astype(np.int64))
         self.evaluations.append(evaluation)
 
-    def weights(self, coefficients: np.ndarray, target_mu: np.ndarray) -> np.ndarray:
-        """p_0..p_i: eq. 2 from κ_1..κ_i, or the hull QP's mixing probabilities (``mixture="hull-qp"``)."""
+    def weights(self, coefficients: np.ndarray, mus: np.ndarray, target_mu: np.ndarray) -> np.ndarray:
+        """p_0..p_i: eq. 2 from κ_1..κ_i, or (``mixture="hull-qp"``) the mixing probabilities of the
+        point of the hull of μ_0..μ_i (the projection's own μ's) closest to the target."""
         if self.config.mixture == "hull-qp":
             from salrl.al.maxmargin import closest_point_in_hull  # noqa: PLC0415
 
-            return closest_point_in_hull(target_mu, np.stack([e.mu for e in self.evaluations])).weights
+            return closest_point_in_hull(target_mu, mus).weights
         return mixture_weights(coefficients)
 
     def reports(
@@ -193,12 +182,16 @@ def run_apprenticeship(
     rng: np.random.Generator,
     config: ALConfig | None = None,
     callback: IterationCallback | None = None,
+    rl: RLAlgorithm | None = None,
 ) -> ApprenticeshipResult:
     """Run Algorithm 1 (projection method) and report AL-RL, AL-Proj and AL-PFP every iteration.
 
-    ``demonstration`` is 𝒯_D (checked against the engine's environment) or directly μ_D.
+    ``demonstration`` is 𝒯_D (checked against the engine's environment) or directly μ_D. ``rl``
+    is Algorithm 1's "RL algorithm"; Q-learning with ``config``'s settings by default.
     """
     config = config or ALConfig()
+    rl = rl or default_rl(config)
+    rl.start_run()
     check_features(features, engine)
     if isinstance(demonstration, TrajectoryDataset):
         check_demonstration(demonstration, engine)
@@ -226,7 +219,6 @@ def run_apprenticeship(
     )]
     if callback:
         callback(history[0])
-    learner = None
     mu_bar = evaluation.mu
     for i in range(1, config.iterations + 1):
         if config.weight_method == "max-margin":                                 # Algorithm 5
@@ -236,14 +228,14 @@ def run_apprenticeship(
             w, margin = solution.w, solution.margin
         else:
             w, margin = demo_mu - mu_bar, np.nan                                 # line 7
-        policy, learner, _ = train_iteration_policy(engine, features, w, learner, config, rng)  # line 8
+        policy, train = rl.optimal_policy(engine, features.reward_table(w), rng)  # line 8
         evaluation = evaluate(engine, policy, features, rng)                     # line 9
         book.add(policy, evaluation)
         mus.append(evaluation.mu)
-        trajectories += config.train_trajectories + engine.initial_states.shape[0]
+        trajectories += (train.n if train is not None else 0) + engine.initial_states.shape[0]
         seq = projection_sequence(np.stack(mus), demo_mu, config.lambda_mode)    # lines 10-11
         mu_bar = seq.mu_bar[-1]
-        p = book.weights(seq.clipped, demo_mu)
+        p = book.weights(seq.clipped, np.stack(mus), demo_mu)
         fused, reports = book.reports(p, demo_mu, demo_mu, rng)
         history.append(IterationRecord(
             iteration=i, trajectories=trajectories, w=w, mu=evaluation.mu, mu_bar=mu_bar, target_mu=demo_mu,

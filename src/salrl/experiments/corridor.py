@@ -20,15 +20,15 @@ Choices the thesis leaves open (SEED-NOTES 22-24 and below; each is a field of
 
 * α: constant 0.1 (``alpha``).
 * ε: 0.1 random actions (``epsilon``); the literal "ε = 0.9" reading is ``epsilon=0.9``.
-* AL's inner RL ("compute the optimal policy π_i", Algorithm 1 line 8): by default exact
-  planning on the model (``al_inner_rl="value-iteration"``). With Q-learning inside
-  (``"q-learning"``, model-free), a few dozen training episodes can already reproduce the
-  demonstrator's path before Q-learning has found that w pays more for a loop (e.g. forward into
-  block 10 and back, forever); the stopping test ‖μ_D − μ̄_i‖ = 0 then fires on a reward under
-  which the demonstrator is *not* optimal, and Q-learning from it first succeeds and later
-  collapses into the loop. With exact planning the test can fire only when the demonstrator's
-  path is optimal under w. The study runs the other variant a few times as a diagnostic
-  (``compare_runs``).
+* AL's RL algorithm ("compute the optimal policy π_i", Algorithm 1 line 8): Q-learning by
+  default (``al_inner_rl="q-learning"``), model-free as the thesis's AL is, or exact planning on
+  the model (``"planning"``, :class:`~salrl.rl.algorithms.PlanningRL`). With Q-learning, a few
+  dozen training episodes can already reproduce the demonstrator's path before Q-learning has
+  found that w pays more for a loop (e.g. forward into block 10 and back, forever); the stopping
+  test ‖μ_D − μ̄_i‖ = 0 then fires on a reward under which the demonstrator is *not* optimal.
+  With exact planning the test can fire only when the demonstrator's path is optimal under w.
+  The study runs the other variant a few times alongside (``compare_runs``) and the claims
+  report both.
 * AL stops when ‖μ_D − μ̄_i‖ ≤ ``al_tolerance`` ("AL terminated this searching when the two feature
   expectations are close enough", Chapter 3.2.3); Algorithm 1's output w is then the w of the last
   iteration, w = μ_D − μ̄_{i−1}. (Run past it, w = μ_D − μ̄_i = 0.)
@@ -50,6 +50,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from salrl.al.apprenticeship import ALConfig, run_apprenticeship
+from salrl.rl.algorithms import PlanningRL
 from salrl.envs.corridor import DROP, PICK_UP, CorridorConfig, CorridorEnv, CorridorModel
 from salrl.irl.lp import LPIRLConfig, LPIRLResult, lp_irl, sink_terminals
 from salrl.rl.engine import GymEngine, RolloutBatch
@@ -61,7 +62,6 @@ from salrl.utils import atomic_write_bytes, atomic_write_npz
 __all__ = [
     "CorridorStudyConfig",
     "CorridorStudyResult",
-    "ExactPlanningEngine",
     "apply_corridor_overrides",
     "corridor_claims",
     "corridor_engine",
@@ -99,8 +99,9 @@ class CorridorStudyConfig:
     """Training episodes per Q-learning run (Figure 3.8's x-axis)."""
     al_iterations: int = 40
     """Most AL iterations (Algorithm 1); it stops earlier at ``al_tolerance``."""
-    al_inner_rl: Literal["value-iteration", "q-learning"] = "value-iteration"
-    """How AL computes π_i for R = wᵀφ: exactly on the model, or by Q-learning (module docstring)."""
+    al_inner_rl: Literal["q-learning", "planning"] = "q-learning"
+    """AL's RL algorithm for π_i under R = wᵀφ: Q-learning (model-free, as the thesis) or exact
+    planning on the model (module docstring)."""
     al_train_trajectories: int = 50
     """Q-learning episodes per AL iteration when the inner RL is Q-learning."""
     al_tolerance: float = 1e-9
@@ -137,8 +138,8 @@ class CorridorStudyConfig:
             raise ValueError(f"corridor study: compare_runs must be a non-negative integer, got {self.compare_runs!r}")
         if not isinstance(self.al_iterations, (int, np.integer)) or self.al_iterations < 1:
             raise ValueError(f"corridor study: al_iterations must be a positive integer, got {self.al_iterations!r}")
-        if self.al_inner_rl not in ("value-iteration", "q-learning"):
-            raise ValueError(f"corridor study: al_inner_rl must be 'value-iteration' or 'q-learning', got {self.al_inner_rl!r}")
+        if self.al_inner_rl not in ("q-learning", "planning"):
+            raise ValueError(f"corridor study: al_inner_rl must be 'q-learning' or 'planning', got {self.al_inner_rl!r}")
         if not self.al_tolerance >= 0.0:
             raise ValueError(f"corridor study: al_tolerance must be >= 0, got {self.al_tolerance!r}")
         if not 0.0 < self.plateau_fraction <= 1.0:
@@ -185,35 +186,10 @@ def apply_corridor_overrides(config: CorridorStudyConfig, pairs: list[str] | tup
 
 
 # ---------------------------------------------------------------------- engines
-class ExactPlanningEngine(GymEngine):
-    """A :class:`GymEngine` whose ``learn`` plans exactly on the corridor's model.
-
-    "Compute the optimal policy π_i with the RL algorithm when R = wᵀφ" (Algorithm 1 line 8)
-    done without approximation: the learner's Q-table is set to Q* of the reward (policy
-    iteration on ``CorridorModel``), then the greedy policy is executed once per start state with
-    the learner's ε (the batch returned). Execution (``execute``) is the ordinary GymEngine's.
-    """
-
-    def __init__(self, env: CorridorEnv, horizon: int, gamma: float, initial_states: np.ndarray):
-        super().__init__(env, horizon, gamma, initial_states=initial_states, env_id=ENV_ID)
-        self.model: CorridorModel = env.model
-
-    def learn(self, learner: QLearner, start_states: np.ndarray, rng: np.random.Generator,
-              reward: np.ndarray | None = None, record: bool = False) -> RolloutBatch:
-        self.check_learner(learner)
-        starts = self.check_starts(start_states)
-        reward = self.check_reward(reward)
-        table = self.model.reward_table() if reward is None else reward
-        learner.q = self.model.q_values(table, self.gamma)
-        return self.execute(Policy.greedy(learner.q, rng), starts, rng, epsilon=learner.config.epsilon, record=record)
-
-
-def corridor_engine(env_config: CorridorConfig, gamma: float, exact_planning: bool = False) -> GymEngine:
+def corridor_engine(env_config: CorridorConfig, gamma: float) -> GymEngine:
     """The rollout engine of the study: episodes from the configured start, at most ``max_steps`` long."""
     env = CorridorEnv(env_config)
     starts = np.array([env_config.start_state])
-    if exact_planning:
-        return ExactPlanningEngine(env, env_config.max_steps, gamma, starts)
     return GymEngine(env, horizon=env_config.max_steps, gamma=gamma, initial_states=starts, env_id=ENV_ID)
 
 
@@ -334,15 +310,15 @@ def _rng(rng_seed: int, *key: str | int) -> np.random.Generator:
 def run_al(config: CorridorStudyConfig, rng: np.random.Generator, inner_rl: str | None = None):
     """One AL run (Algorithm 1) on the corridor from the Figure 3.3 demonstrator; returns (R(s, a), result)."""
     inner_rl = inner_rl or config.al_inner_rl
-    exact = inner_rl == "value-iteration"
-    engine = corridor_engine(config.env, config.gamma, exact_planning=exact)
+    engine = corridor_engine(config.env, config.gamma)
     features = OneHotFeatures(engine.n_states, engine.n_actions)
     demonstrator = Policy.from_actions(config.env.optimal_actions(), engine.n_actions)
     demo = engine.execute(demonstrator, engine.initial_states, rng, record=True).trajectories
-    al_config = ALConfig(iterations=int(config.al_iterations),
-                         train_trajectories=1 if exact else int(config.al_train_trajectories),
+    al_config = ALConfig(iterations=int(config.al_iterations), train_trajectories=int(config.al_train_trajectories),
                          qlearning=config.qlearning, tolerance=config.al_tolerance)
-    result = run_apprenticeship(engine, features, demo, rng, al_config)
+    model = engine.env.unwrapped.model
+    rl = PlanningRL(lambda reward: model.q_values(reward, config.gamma)) if inner_rl == "planning" else None
+    result = run_apprenticeship(engine, features, demo, rng, al_config, rl=rl)
     return features.reward_table(result.w), result
 
 
@@ -421,7 +397,7 @@ def run_corridor_study(
         al_rewards.append(reward)
         al_iterations.append(res.final.iteration)
         al_converged.append(bool(np.linalg.norm(res.demo_mu - res.final.mu_bar) <= config.al_tolerance))
-    other = "q-learning" if config.al_inner_rl == "value-iteration" else "value-iteration"
+    other = "planning" if config.al_inner_rl == "q-learning" else "q-learning"
     comparison = [run_al(config, _rng(rng_seed, "al-compare", k), inner_rl=other)[0] for k in range(config.compare_runs)]
     timings["al_s"] = time.perf_counter() - t0
     say(f"AL done in {timings['al_s']:.1f} s ({int(np.sum(al_converged))}/{config.n_runs} runs matched μ_D)")
@@ -631,7 +607,7 @@ def corridor_claims(result: CorridorStudyResult) -> list[dict[str, Any]]:
     measured = {"inner_rl": config.al_inner_rl, "runs": len(optimal),
                 "runs_demonstrator_optimal_everywhere": int(np.sum(optimal))}
     if result.comparison_rewards is not None:
-        other = "q-learning" if config.al_inner_rl == "value-iteration" else "value-iteration"
+        other = "planning" if config.al_inner_rl == "q-learning" else "q-learning"
         counts = [int(demonstrator_optimal_states(model, r, actions, config.gamma).sum())
                   for r in result.comparison_rewards]
         measured[f"{other}_inner_runs"] = len(counts)

@@ -31,13 +31,14 @@ from salrl.al.apprenticeship import (
     PolicyBook,
     check_demonstration,
     check_features,
+    default_rl,
     demonstration_mu,
-    train_iteration_policy,
 )
 from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
 from salrl.al.projection import projection_sequence
 from salrl.data.trajectories import TrajectoryDataset
 from salrl.rl.engine import RolloutEngine
+from salrl.rl.algorithms import RLAlgorithm
 from salrl.rl.evaluation import evaluate, evaluation_of
 from salrl.rl.features import FeatureMap
 from salrl.rl.measures import TrajectoryMeasure
@@ -96,6 +97,7 @@ def run_sal(
     config: SALConfig | None = None,
     measure: TrajectoryMeasure | None = None,
     callback: IterationCallback | None = None,
+    rl: RLAlgorithm | None = None,
 ) -> ApprenticeshipResult:
     """Run Algorithm 2; report SAL-RL (π_i), SAL-Proj (ρ_i) and SAL (π̂_i) every iteration.
 
@@ -103,8 +105,12 @@ def run_sal(
     enters the buffer (eq. 10 for the quadrotor; the engine's own measure by default); its
     ``lower_is_better`` sets the direction. The reported performances M use the engine's measure
     (``engine.measure_fn``): give the engine the same measure to report what the buffer optimises.
+    ``rl`` is the "RL algorithm" (Q-learning with ``config``'s settings by default); the
+    trajectories it consumes are offered to the buffer.
     """
     config = config or SALConfig()
+    rl = rl or default_rl(config)
+    rl.start_run()
     measure = measure or engine.measure_fn
     check_features(features, engine)
     check_demonstration(demonstration, engine)
@@ -145,18 +151,18 @@ def run_sal(
     if callback:
         callback(history[0])
 
-    learner = None
     mu_bar = eval0.mu
     for i in range(1, config.iterations + 1):
         w = buffer_mu - mu_bar                                # w = μ_D(i−1) − μ̄_{i−1} (SEED-NOTES 13)
-        policy, learner, train = train_iteration_policy(engine, features, w, learner, config, rng, record=True)
+        policy, train = rl.optimal_policy(engine, features.reward_table(w), rng, record=True)
         # Stochastic policy execution → 𝒯_i^eval and μ_i.
         eval_batch = engine.execute(policy, engine.initial_states, rng, epsilon=config.exec_epsilon, record=True)
         mus.append(evaluation_of(eval_batch, features).mu)
-        trajectories += config.train_trajectories + n0
+        batches = [b for b in (train, eval_batch) if b is not None]
+        trajectories += sum(b.n for b in batches)
         # Offer 𝒯_i = 𝒯_i^train ∪ 𝒯_i^eval to 𝓑; μ_D(i).
-        offered = TrajectoryDataset.concatenate([train.trajectories, eval_batch.trajectories])
-        crossings = np.concatenate([train.crossings, eval_batch.crossings])
+        offered = TrajectoryDataset.concatenate([b.trajectories for b in batches])
+        crossings = np.concatenate([b.crossings for b in batches])
         scores = _measure(offered, measure, "trajectories of this iteration")
         replaced = buffer.offer(offered, scores, crossings, ORIGIN_RL).replaced
         buffer_mu = buffer.feature_expectation(features, engine.gamma)
@@ -165,7 +171,7 @@ def run_sal(
         mu_bar = seq.mu_bar[-1]
         # SAL-RL's diagnostic: π_i executed greedily (its ε-execution above is part of the budget).
         book.add(policy, evaluate(engine, policy, features, rng))
-        p = book.weights(seq.clipped, buffer_mu)
+        p = book.weights(seq.clipped, np.stack(mus), buffer_mu)
         fused, reports = book.reports(p, demo_mu, buffer_mu, rng)
         history.append(IterationRecord(
             iteration=i, trajectories=trajectories, w=w, mu=mus[-1], mu_bar=mu_bar, target_mu=buffer_mu,
