@@ -34,9 +34,10 @@ PATH = np.array([0, *range(10, 20)])
 
 @pytest.fixture(scope="module")
 def al_reward():
-    """AL with an exact RL algorithm (planning on the model): its fixed point is a reward under which
-    the demonstrator is optimal. (With Q-learning inside, see the test of the loop below.)"""
-    reward, result = run_al(dataclasses.replace(CONFIG, al_inner_rl="planning"), np.random.default_rng(3))
+    """AL with the default, exact RL algorithm (planning on the model): its fixed point is a reward
+    under which the demonstrator is optimal. (With Q-learning inside, see the test of the loop below.)"""
+    assert CONFIG.al_inner_rl == "planning"
+    reward, result = run_al(CONFIG, np.random.default_rng(3))
     return reward, result
 
 
@@ -74,8 +75,7 @@ def test_q_learning_from_the_al_reward_reaches_the_optimal_policy(al_reward):
 
 def test_q_learning_inside_al_can_stop_on_a_reward_with_loops():
     """The diagnostic behind ``al_inner_rl``: a reward that Q-learning-inside-AL accepted, yet a loop pays more."""
-    config = CONFIG
-    assert config.al_inner_rl == "q-learning"  # the thesis's model-free AL is the default
+    config = dataclasses.replace(CONFIG, al_inner_rl="q-learning")
     reward, result = run_al(config, np.random.default_rng(1))
     assert np.linalg.norm(result.demo_mu - result.final.mu_bar) <= config.al_tolerance  # it stopped at μ_D
     optimal = demonstrator_optimal_states(ENV.model(), reward, DEMO, CONFIG.gamma)
@@ -167,7 +167,7 @@ def test_figures(quick, tmp_path):
 
 def test_overrides_and_config_round_trip():
     config = apply_corridor_overrides(CorridorStudyConfig(), ["n_runs=4", "env.max_steps=50", "irl.l1_penalty=0",
-                                                               "epsilon=0.9", "al_inner_rl=planning"])
+                                                               "epsilon=0.9", "al_inner_rl=q-learning"])
     assert config.n_runs == 4 and config.env.max_steps == 50 and config.irl.l1_penalty == 0.0
     assert config.qlearning.epsilon == 0.9 and config.qlearning.alpha_min == config.qlearning.alpha0 == 0.1
     assert CorridorStudyConfig.from_dict(config.to_dict()) == config

@@ -20,15 +20,18 @@ Choices the thesis leaves open (SEED-NOTES 22-24 and below; each is a field of
 
 * α: constant 0.1 (``alpha``).
 * ε: 0.1 random actions (``epsilon``); the literal "ε = 0.9" reading is ``epsilon=0.9``.
-* AL's RL algorithm ("compute the optimal policy π_i", Algorithm 1 line 8): Q-learning by
-  default (``al_inner_rl="q-learning"``), model-free as the thesis's AL is, or exact planning on
-  the model (``"planning"``, :class:`~salrl.rl.algorithms.PlanningRL`). With Q-learning, a few
-  dozen training episodes can already reproduce the demonstrator's path before Q-learning has
-  found that w pays more for a loop (e.g. forward into block 10 and back, forever); the stopping
-  test ‖μ_D − μ̄_i‖ = 0 then fires on a reward under which the demonstrator is *not* optimal.
-  With exact planning the test can fire only when the demonstrator's path is optimal under w.
-  The study runs the other variant a few times alongside (``compare_runs``) and the claims
-  report both.
+* AL's RL algorithm ("compute the optimal policy π_i", Algorithm 1 line 8): by default the
+  optimal policy itself, by exact planning on the model (``al_inner_rl="planning"``,
+  :class:`~salrl.rl.algorithms.PlanningRL`); or model-free Q-learning (``"q-learning"``,
+  ``al_train_trajectories`` episodes per iteration). The thesis does not say which it used. With
+  Q-learning, a few dozen training episodes can already reproduce the demonstrator's path before
+  Q-learning has found that w pays more for a loop (e.g. forward into block 10 and back,
+  forever); the stopping test ‖μ_D − μ̄_i‖ = 0 then fires on a reward under which the
+  demonstrator is *not* optimal. Measured (seed 0, 10 runs): with 50 episodes per iteration the
+  demonstrator is optimal under 1 of 10 AL rewards and Q-learning from them plateaus at 0.34;
+  with 1000 episodes, 8 of 10 and 0.83, at 7 times the cost of this pure-Python path. Exact
+  planning is what the algorithm asks for and is cheap; the study runs the Q-learning variant
+  alongside (``compare_runs``) and the claims report both.
 * AL stops when ‖μ_D − μ̄_i‖ ≤ ``al_tolerance`` ("AL terminated this searching when the two feature
   expectations are close enough", Chapter 3.2.3); Algorithm 1's output w is then the w of the last
   iteration, w = μ_D − μ̄_{i−1}. (Run past it, w = μ_D − μ̄_i = 0.)
@@ -99,9 +102,9 @@ class CorridorStudyConfig:
     """Training episodes per Q-learning run (Figure 3.8's x-axis)."""
     al_iterations: int = 40
     """Most AL iterations (Algorithm 1); it stops earlier at ``al_tolerance``."""
-    al_inner_rl: Literal["q-learning", "planning"] = "q-learning"
-    """AL's RL algorithm for π_i under R = wᵀφ: Q-learning (model-free, as the thesis) or exact
-    planning on the model (module docstring)."""
+    al_inner_rl: Literal["planning", "q-learning"] = "planning"
+    """AL's RL algorithm for π_i under R = wᵀφ: the exact optimal policy (planning on the model) or
+    model-free Q-learning (module docstring)."""
     al_train_trajectories: int = 50
     """Q-learning episodes per AL iteration when the inner RL is Q-learning."""
     al_tolerance: float = 1e-9
