@@ -70,3 +70,14 @@ def test_train_refuses_a_demonstration_of_another_configuration(tmp_path: Path, 
                                       "--set", "env.physics=fixed-pair", *SMALL])
     assert result.exit_code == 2
     assert "physics" in result.output and not (tmp_path / "x").exists()
+
+
+def test_train_refuses_to_overwrite_a_run_without_force(tmp_path: Path):
+    out = tmp_path / "rl"
+    args = ["train", "--method", "rl", "--out", str(out), *SMALL]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    before = (out / "policy.npz").read_bytes()
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 2 and "--force" in again.output
+    assert (out / "policy.npz").read_bytes() == before
+    assert CliRunner().invoke(app, [*args, "--force", "--seed", "1"]).exit_code == 0

@@ -141,6 +141,19 @@ class PolicyBook:
         self.tables.append(policy.actions.astype(np.int64))
         self.evaluations.append(evaluation)
 
+    def initial_record(self, trajectories: int, demo_mu: np.ndarray, target_mu: np.ndarray,
+                       buffer: dict[str, float] | None = None) -> IterationRecord:
+        """Iteration 0: π_0 is π_i, ρ_0 and π̂_0 at once; μ̄_0 = μ_0; no w, λ or κ yet."""
+        e = self.evaluations[0]
+        report = PolicyReport(e.performance, float(np.linalg.norm(e.mu - demo_mu)),
+                              float(np.linalg.norm(e.mu - target_mu)), e.crossings)
+        return IterationRecord(
+            iteration=0, trajectories=trajectories, w=np.full(self.features.dim, np.nan), mu=e.mu, mu_bar=e.mu,
+            target_mu=target_mu, lambda_raw=np.nan, lambda_clipped=np.nan, coefficients_raw=np.empty(0),
+            mixture=np.ones(1), policy=self.tables[0], fused=self.tables[0],
+            reports={"rl": report, "proj": report, "pfp": report}, buffer=dict(buffer or {}),
+        )
+
     def weights(self, coefficients: np.ndarray, mus: np.ndarray, target_mu: np.ndarray) -> np.ndarray:
         """p_0..p_i: eq. 2 from κ_1..κ_i, or (``mixture="hull-qp"``) the mixing probabilities of the
         point of the hull of μ_0..μ_i (the projection's own μ's) closest to the target."""
@@ -208,15 +221,7 @@ def run_apprenticeship(
     book.add(policy, evaluation)
     mus = [evaluation.mu]
     trajectories = engine.initial_states.shape[0]
-    nan_w = np.full(features.dim, np.nan)
-    report0 = PolicyReport(evaluation.performance, float(np.linalg.norm(evaluation.mu - demo_mu)),
-                           float(np.linalg.norm(evaluation.mu - demo_mu)), evaluation.crossings)
-    history = [IterationRecord(
-        iteration=0, trajectories=trajectories, w=nan_w, mu=evaluation.mu, mu_bar=evaluation.mu,
-        target_mu=demo_mu, lambda_raw=np.nan, lambda_clipped=np.nan, coefficients_raw=np.empty(0),
-        mixture=np.ones(1), policy=book.tables[0], fused=book.tables[0],
-        reports={"rl": report0, "proj": report0, "pfp": report0},
-    )]
+    history = [book.initial_record(trajectories, demo_mu, demo_mu)]
     if callback:
         callback(history[0])
     mu_bar = evaluation.mu

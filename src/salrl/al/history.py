@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from salrl.al.projection import count_out_of_range
 from salrl.rl.policies import Policy
 from salrl.utils import atomic_write_npz
 
@@ -79,8 +80,7 @@ class IterationRecord:
 
     @property
     def coefficients_out_of_range(self) -> int:
-        raw = self.coefficients_raw
-        return int(np.count_nonzero((raw < 0.0) | (raw > 1.0)))
+        return count_out_of_range(self.coefficients_raw)
 
 
 BUFFER_COLUMNS = (
@@ -156,7 +156,7 @@ class ApprenticeshipResult:
                 for key in BUFFER_COLUMNS:
                     default = 0 if key == "buffer_replaced" else np.nan
                     cols[key].append(record.buffer.get(key, default))
-        from salrl.experiments.schema import results_table  # noqa: PLC0415
+        from salrl.data.results import results_table  # noqa: PLC0415
 
         return results_table(cols)
 

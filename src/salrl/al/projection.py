@@ -62,7 +62,13 @@ class ProjectionSequence:
     @property
     def out_of_range(self) -> int:
         """How many raw coefficients fell outside [0, 1]."""
-        return int(np.count_nonzero((self.raw < 0.0) | (self.raw > 1.0)))
+        return count_out_of_range(self.raw)
+
+
+def count_out_of_range(coefficients: np.ndarray) -> int:
+    """How many λ/κ lie outside [0, 1] (SEED-NOTES item 14)."""
+    raw = np.asarray(coefficients)
+    return int(np.count_nonzero((raw < 0.0) | (raw > 1.0)))
 
 
 def projection_sequence(

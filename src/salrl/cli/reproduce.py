@@ -23,7 +23,7 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option(help="Output folder (resumed if it holds the same configuration).")] = Path("results"),
         seeds: Annotated[int, typer.Option(help="Seeds per method and demonstration (2 with --quick).")] = 10,
         iterations: Annotated[int | None, typer.Option(help="AL/SAL iterations and RL phases (default 20; 5 with --quick).")] = None,
-        workers: Annotated[int, typer.Option(help="Worker processes (default: the machine's cores).")] = os.cpu_count() or 1,
+        workers: Annotated[int, typer.Option(help="Worker processes; the default is this machine's core count.")] = os.cpu_count() or 1,
         backend: Annotated[str, typer.Option(help="local (process pool) or dask.")] = "local",
         scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (backend dask).")] = None,
         set_: Annotated[list[str] | None, typer.Option("--set", help="Override a setting: key=value; corridor.key=value for the corridor (repeatable).")] = None,

@@ -29,7 +29,13 @@ def save_policy(path: Path, actions: np.ndarray, n_actions: int, meta: dict) -> 
                                    "meta": np.array(json.dumps(header, sort_keys=True))})
 
 
-def _prepare_out(out: Path) -> None:
+OUTPUT_FILES = ("history.parquet", "history.npz", "policy.npz", "run.json")
+
+
+def _prepare_out(out: Path, force: bool) -> None:
+    existing = [name for name in OUTPUT_FILES if (out / name).exists()]
+    if existing and not force:
+        raise UserError(f"{out} already holds a run ({', '.join(existing)}); use another --out or --force to replace it")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -43,7 +49,7 @@ def _prepare_out(out: Path) -> None:
 
 
 def train(method: str, env: str, demo: Path | None, iterations: int | None, seed: int, sets: list[str],
-          out: Path, quiet: bool) -> dict:
+          out: Path, quiet: bool, force: bool = False) -> dict:
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn  # noqa: PLC0415
 
     from salrl.al.apprenticeship import run_apprenticeship  # noqa: PLC0415
@@ -72,7 +78,7 @@ def train(method: str, env: str, demo: Path | None, iterations: int | None, seed
     demonstration = None
     if demo is not None:
         demonstration = load_dataset(demo, expected_env_id=engine.env_id, expected_env_config=engine.env_config())
-    _prepare_out(out)
+    _prepare_out(out, force)
 
     features = OneHotFeatures(engine.n_states, engine.n_actions)
     rng = np.random.default_rng(seed)
@@ -119,9 +125,10 @@ def register(app: typer.Typer) -> None:
         seed: Annotated[int, typer.Option(help="Seed of the run's random Generator.")] = 0,
         set_: Annotated[list[str] | None, typer.Option("--set", help="Override a setting: key=value (repeatable).")] = None,
         quiet: Annotated[bool, typer.Option(help="No progress display.")] = False,
+        force: Annotated[bool, typer.Option(help="Replace a run already in --out.")] = False,
     ) -> None:
         """Run one SAL, AL or RL training run and save its per-iteration history and final policy."""
-        summary = run_guarded(train, method, env, demo, iterations, seed, set_ or [], out, quiet)
+        summary = run_guarded(train, method, env, demo, iterations, seed, set_ or [], out, quiet, force)
         for name, perf in summary["final"].items():
             console.print(f"{name:10s} final performance M = {perf:.2f}")
         console.print(f"saved to {summary['out']}")

@@ -33,8 +33,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from dataclasses import dataclass
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -121,8 +121,6 @@ class QuadrotorConfig:
     start: Literal["centre", "random"] = "centre"
     """Where inside its bin a trajectory starts or a reset lands (SEED-NOTES item 4)."""
 
-    PHYSICS_NOTE: ClassVar[str] = "SEED-NOTES item 1"
-
     def __post_init__(self) -> None:
         self._validate()
         if not self.any_action_descends:
@@ -130,7 +128,7 @@ class QuadrotorConfig:
                 f"quadrotor physics {self.physics!r}: no action accelerates downward "
                 f"(accelerations {self.static_accelerations_m_s2[0]:+.3f} and "
                 f"{self.static_accelerations_m_s2[1]:+.3f} m/s²), so the quadrotor cannot be "
-                f"controlled; see {self.PHYSICS_NOTE}. Use physics='trim' for the project's default.",
+                f"controlled; see SEED-NOTES item 1. Use physics='trim' for the project's default.",
                 PhysicsWarning,
                 stacklevel=3,
             )
@@ -306,7 +304,6 @@ class _EnvState:
     z_m: float = 0.0
     v_m_s: float = 0.0
     t: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class Quadrotor1DEnv(gym.Env):

@@ -179,8 +179,6 @@ class CorridorStudyConfig:
         return cls(env=env, irl=irl, **data)
 
 
-
-
 def apply_corridor_overrides(config: CorridorStudyConfig, pairs: list[str] | tuple[str, ...] | None) -> CorridorStudyConfig:
     """``config`` with ``key=value`` overrides (``n_runs=5``, ``env.max_steps=50``, ``irl.l1_penalty=0``)."""
     from salrl.settings import apply_overrides  # noqa: PLC0415

@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from salrl.kernels.sampling import uniform_int
+
 from salrl.envs.quadrotor import (
     P_ACC0,
     P_CRASH_REWARD,
@@ -41,7 +43,6 @@ from salrl.envs.quadrotor import (
 )
 
 
-
 MODE_LEARN_HANDCRAFTED = 0
 """ε-greedy Q-learning on the RL baseline's handcrafted reward (Section V.C)."""
 MODE_LEARN_TABLE = 1
@@ -50,6 +51,7 @@ MODE_EXECUTE_TABLE = 2
 """Execute a deterministic action table (with ε random actions: stochastic policy execution)."""
 MODE_EXECUTE_STOCHASTIC = 3
 """Execute a distribution per state, given as cumulative probabilities."""
+
 
 @njit(cache=True, nogil=True)
 def _observe(z_min, scale_z, n_z, v_min, scale_v, n_v, z, v):
@@ -62,18 +64,6 @@ def _observe(z_min, scale_z, n_z, v_min, scale_v, n_v, z, v):
 def observe(p, z, v):
     """Discrete observation Z·n_v + Ż of the continuous state (z, ż)."""
     return _observe(p[P_Z_MIN], p[P_SCALE_Z], int(p[P_NZ]), p[P_V_MIN], p[P_SCALE_V], int(p[P_NV]), z, v)
-
-
-@njit(cache=True, nogil=True)
-def uniform_int(u, n):
-    """A uniform integer in [0, n) from one uniform draw ``u = rng.random()``.
-
-    Numba's ``Generator.integers`` costs ~70 ns a call, ten times ``random()``; with n ≤ a few
-    hundred the bias of the floor is below 1e-13. It takes the draw, not the Generator, so that
-    calling it in the hot loop passes no reference-counted object. The Gymnasium environment uses
-    it too.
-    """
-    return min(int(u * n), n - 1)
 
 
 @njit(cache=True, nogil=True)

@@ -73,7 +73,7 @@ class BaselineResult:
 
     def to_table(self, seed: int) -> pa.Table:
         """Rows in the results.parquet schema (method ``rl``, demo ``none``)."""
-        from salrl.experiments.schema import results_table  # noqa: PLC0415
+        from salrl.data.results import results_table  # noqa: PLC0415
 
         n = len(self.history)
         return results_table({

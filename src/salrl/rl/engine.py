@@ -145,7 +145,7 @@ class RolloutEngine(abc.ABC):
     def check_learner(self, learner: QLearner) -> None:
         if learner.q.shape != (self.n_states, self.n_actions):
             raise ValueError(f"Q-table has shape {learner.q.shape}, expected {(self.n_states, self.n_actions)}")
-        if abs(learner.config.gamma - self.gamma) > 0.0:
+        if learner.config.gamma != self.gamma:
             raise ValueError(
                 f"the learner's γ = {learner.config.gamma} differs from the engine's γ = {self.gamma} "
                 "used for feature expectations"
@@ -352,13 +352,12 @@ class GymEngine(RolloutEngine):
         return RolloutBatch(starts, measure, crossings, counts, dataset)
 
     def learn(self, learner, start_states, rng, reward=None, record=False):
-        from salrl.kernels.quadrotor import uniform_int  # noqa: PLC0415
+        from salrl.kernels.sampling import uniform_int  # noqa: PLC0415
 
         self.check_learner(learner)
         starts = self.check_starts(start_states)
         reward = self.check_reward(reward)
         q, config = learner.q, learner.config
-        alpha_table = config.alpha_table()
         uniform = uniform_int.py_func
 
         def choose(s: int) -> int:
@@ -369,14 +368,14 @@ class GymEngine(RolloutEngine):
         def update(s: int, a: int, r: float, s1: int, terminated: bool) -> None:
             learner.steps += 1
             t = learner.steps
-            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else float(config.alpha(t))
+            alpha = config.learning_rate(t)
             target = (reward[s, a] if reward is not None else r) + (0.0 if terminated else self.gamma * q[s1].max())
             q[s, a] += alpha * (target - q[s, a])
 
         return self._rollouts(starts, rng, record, choose, update)
 
     def execute(self, policy, start_states, rng, epsilon=0.0, record=False):
-        from salrl.kernels.quadrotor import uniform_int  # noqa: PLC0415
+        from salrl.kernels.sampling import uniform_int  # noqa: PLC0415
 
         self.check_policy(policy, epsilon)
         starts = self.check_starts(start_states)

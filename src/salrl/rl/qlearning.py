@@ -60,6 +60,13 @@ class QLearningConfig:
         inside = t <= table.shape[0]
         return np.where(inside, table[np.minimum(t, table.shape[0]) - 1], formula)
 
+    def learning_rate(self, t: int) -> float:
+        """α_t of eq. 8 for one step t ≥ 1, as the compiled kernel computes it (for the Python loops)."""
+        table = self.alpha_table()
+        if t <= table.shape[0]:
+            return float(table[t - 1])
+        return max(self.alpha_min, self.alpha0 * self.alpha_decay ** (t - 1))
+
     @property
     def alpha_params(self) -> np.ndarray:
         """(α0, decay, α_min): eq. 8 for the steps past :meth:`alpha_table`."""

@@ -29,7 +29,6 @@ def reference_q_learning(
     env = Quadrotor1DEnv(config or QuadrotorConfig())
     env.np_random = rng
     q, cfg = learner.q, learner.config
-    alpha_table = cfg.alpha_table()
     n_actions = q.shape[1]
     for start in start_states:
         s, _ = env.reset(options={"state": int(start)})
@@ -45,7 +44,7 @@ def reference_q_learning(
                 r = reward[s, a]
             learner.steps += 1
             t = learner.steps
-            alpha = alpha_table[t - 1] if t <= alpha_table.shape[0] else float(cfg.alpha(t))
+            alpha = cfg.learning_rate(t)
             q[s, a] += alpha * (r + cfg.gamma * q[s1].max() - q[s, a])
             s = s1
     return learner.steps

@@ -34,7 +34,7 @@ from salrl.al.apprenticeship import (
     default_rl,
     demonstration_mu,
 )
-from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
+from salrl.al.history import ApprenticeshipResult, IterationRecord
 from salrl.al.projection import projection_sequence
 from salrl.data.trajectories import TrajectoryDataset
 from salrl.rl.engine import RolloutEngine
@@ -139,15 +139,7 @@ def run_sal(
     buffer_mu = buffer.feature_expectation(features, engine.gamma)
 
     trajectories = n0
-    d0 = float(np.linalg.norm(eval0.mu - demo_mu))
-    report0 = PolicyReport(eval0.performance, d0, float(np.linalg.norm(eval0.mu - buffer_mu)), eval0.crossings)
-    history = [IterationRecord(
-        iteration=0, trajectories=trajectories, w=np.full(features.dim, np.nan), mu=eval0.mu, mu_bar=eval0.mu,
-        target_mu=buffer_mu, lambda_raw=np.nan, lambda_clipped=np.nan, coefficients_raw=np.empty(0),
-        mixture=np.ones(1), policy=book.tables[0], fused=book.tables[0],
-        reports={"rl": report0, "proj": report0, "pfp": report0},
-        buffer={"buffer_replaced": 0, **buffer.diagnostics()},
-    )]
+    history = [book.initial_record(trajectories, demo_mu, buffer_mu, {"buffer_replaced": 0, **buffer.diagnostics()})]
     if callback:
         callback(history[0])
 
@@ -185,4 +177,3 @@ def run_sal(
             break
     return ApprenticeshipResult(algorithm="sal", demo_mu=demo_mu, history=history,
                                 config=dataclasses.asdict(config), n_actions=engine.n_actions, buffer=buffer)
-
