@@ -145,7 +145,13 @@ def _run_summary(manifest: Mapping[str, Any] | None) -> list[str]:
         lines.append("versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()))
     timings = manifest.get("timings")
     if isinstance(timings, Mapping) and timings:
-        lines.append("timings: " + ", ".join(f"{k} = {_num(v)}" for k, v in timings.items()))
+        flat = {k: v for k, v in timings.items() if not isinstance(v, Mapping)}
+        per_unit = timings.get("unit_seconds")
+        if isinstance(per_unit, Mapping) and per_unit:
+            seconds = list(per_unit.values())
+            flat["unit_seconds_mean"] = sum(seconds) / len(seconds)
+            flat["unit_seconds_max"] = max(seconds)
+        lines.append("timings: " + ", ".join(f"{k} = {_num(v)}" for k, v in flat.items()))
     return lines
 
 
