@@ -147,3 +147,11 @@ def test_folder_with_another_configuration_is_refused(quick_run: Path):
     assert result.exit_code == 2
     assert "exec_epsilon" in result.output and "--force" in result.output
     assert (quick_run / "results.parquet").read_bytes() == before
+
+
+def test_a_bad_key_for_the_other_study_is_refused_too(tmp_path: Path):
+    out = tmp_path / "never"
+    result = CliRunner().invoke(app, ["reproduce", "quadrotor", "--quick", "--out", str(out), "--quiet",
+                                      "--set", "corridor.bogus=1"])
+    assert result.exit_code == 2 and "corridor.bogus" in result.output
+    assert not out.exists()

@@ -274,3 +274,9 @@ def test_gym_engine_constructor_validation():
         GymEngine(gym.make("FrozenLake-v1"), horizon=0)
     with pytest.raises(ValueError, match="Discrete observation and action spaces"):
         GymEngine(gym.make("CartPole-v1"), horizon=5)
+
+
+def test_gym_engine_refuses_an_environment_that_ignores_the_start_state():
+    engine = GymEngine(gym.make("FrozenLake-v1", is_slippery=False), horizon=10, start="options")
+    with pytest.raises(ValueError, match="ignores options"):
+        engine.execute(Policy.from_actions(np.zeros(16, dtype=np.int64), 4), np.array([5]), np.random.default_rng(0))

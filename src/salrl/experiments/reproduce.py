@@ -108,9 +108,11 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
     """Run the chosen studies (resumably), then the figures, the claims and the report."""
     from salrl.experiments.quadrotor import reproduce_quadrotor  # noqa: PLC0415
 
-    # Resolve every configuration first: a bad --set fails here, before anything is written.
-    quad_config = quadrotor_config(options) if options.runs_quadrotor else None
-    corr_config = corridor_config(options) if options.runs_corridor else None
+    # Resolve both studies' configurations first, whichever runs: a bad --set (even one meant for
+    # the other study) fails here, before anything is written.
+    quad_config, corr_config = quadrotor_config(options), corridor_config(options)
+    quad_config = quad_config if options.runs_quadrotor else None
+    corr_config = corr_config if options.runs_corridor else None
     seeds = 2 if options.quick and options.seeds == ReproduceOptions.seeds else options.seeds
     out = options.out
     summary = ReproduceSummary(out=out)

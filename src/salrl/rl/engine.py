@@ -313,6 +313,12 @@ class GymEngine(RolloutEngine):
         seed = int(rng.integers(0, 2**31 - 1))
         if self.start == "options":
             obs, _ = self.env.reset(seed=seed, options={"state": int(state)})
+            if int(obs) != int(state):
+                raise ValueError(
+                    f"the environment started in state {int(obs)}, not the requested {int(state)}: its reset "
+                    "ignores options={'state': s}; use start='toy_text' (Gymnasium's toy-text environments) or "
+                    "start=None with initial_states it actually starts from"
+                )
         else:
             obs, _ = self.env.reset(seed=seed)
             if self.start == "toy_text":
