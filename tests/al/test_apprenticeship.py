@@ -166,3 +166,28 @@ def test_own_demonstration_round_trips_through_a_file_with_a_tuple_config(tmp_pa
     path = save_dataset(demo, tmp_path / "demo.npz")
     loaded = load_dataset(path, expected_env_id=engine.env_id, expected_env_config=engine.env_config())
     check_demonstration(loaded, engine)  # load_dataset accepted it; so should the algorithms
+
+
+def test_max_margin_weights_and_hull_mixture_on_the_quadrotor():
+    """Algorithm 5 inside the AL loop: w^(i) from the max-margin program, its margin t^(i) recorded and
+    equal to the distance from μ_D to the hull of μ_0..μ_{i−1}; the hull-QP mixture weights lie on the simplex."""
+    from salrl.al.apprenticeship import ALConfig, run_apprenticeship
+    from salrl.al.maxmargin import closest_point_in_hull
+    from salrl.demos.pd import generate_demonstration, pd_controller
+    from salrl.rl.engine import QuadrotorEngine
+    from salrl.rl.features import OneHotFeatures
+
+    engine = QuadrotorEngine()
+    features = OneHotFeatures(engine.n_states, engine.n_actions)
+    demo = generate_demonstration(pd_controller("bad"), np.random.default_rng(0), n_trajectories=231)
+    config = ALConfig(iterations=3, train_trajectories=60, weight_method="max-margin", mixture="hull-qp")
+    result = run_apprenticeship(engine, features, demo, np.random.default_rng(1), config)
+    mus = np.stack([r.mu for r in result.history])
+    for i, record in enumerate(result.history[1:], start=1):
+        distance = closest_point_in_hull(result.demo_mu, mus[:i]).distance
+        assert record.margin == pytest.approx(distance, rel=1e-4, abs=1e-6)
+        assert np.linalg.norm(record.w) <= 1 + 1e-6
+        assert record.mixture.min() >= 0 and record.mixture.sum() == pytest.approx(1.0)
+    margins = [r.margin for r in result.history[1:]]
+    assert margins == sorted(margins, reverse=True)  # the hull only grows, so t^(i) cannot increase
+    assert "margin" in result.to_table("bad", 0).column_names
