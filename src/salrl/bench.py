@@ -86,37 +86,24 @@ def run_benchmark(repeats: int = 3, kernel_trajectories: int = 20000, python_tra
     rng = np.random.default_rng(0)
     engine.learn(QLearner.fresh(engine.n_states, engine.n_actions), engine.sample_start_states(2, rng), rng)
 
-    def kernel() -> float:
-        learner = QLearner.fresh(engine.n_states, engine.n_actions)
-        starts = engine.sample_start_states(kernel_trajectories, rng)
-        t0 = time.perf_counter()
-        engine.learn(learner, starts, rng)
-        return (time.perf_counter() - t0) / learner.steps
-
-    say("compiled kernel")
-    results["kernel_steps_per_s"] = 1.0 / _best(kernel, repeats)
-
-    def reference() -> float:
-        learner = QLearner.fresh(engine.n_states, engine.n_actions)
-        starts = engine.sample_start_states(python_trajectories, rng)
-        t0 = time.perf_counter()
-        reference_q_learning(learner, starts, rng)
-        return (time.perf_counter() - t0) / learner.steps
-
-    say("pure-Python reference")
-    results["python_reference_steps_per_s"] = 1.0 / _best(reference, repeats)
-
     gym_engine = GymEngine(Quadrotor1DEnv(), horizon=engine.horizon, gamma=engine.gamma)
+    loops = {
+        "kernel_steps_per_s": ("compiled kernel", lambda lr, st: engine.learn(lr, st, rng), kernel_trajectories),
+        "python_reference_steps_per_s": ("pure-Python reference", lambda lr, st: reference_q_learning(lr, st, rng),
+                                         python_trajectories),
+        "gymnasium_steps_per_s": ("Gymnasium-env loop", lambda lr, st: gym_engine.learn(lr, st, rng),
+                                  python_trajectories),
+    }
+    for key, (label, learn, n_trajectories) in loops.items():
+        def seconds_per_step(learn=learn, n_trajectories=n_trajectories) -> float:
+            learner = QLearner.fresh(engine.n_states, engine.n_actions)
+            starts = engine.sample_start_states(n_trajectories, rng)
+            t0 = time.perf_counter()
+            learn(learner, starts)
+            return (time.perf_counter() - t0) / learner.steps
 
-    def gymnasium() -> float:
-        learner = QLearner.fresh(engine.n_states, engine.n_actions)
-        starts = gym_engine.sample_start_states(python_trajectories, rng)
-        t0 = time.perf_counter()
-        gym_engine.learn(learner, starts, rng)
-        return (time.perf_counter() - t0) / learner.steps
-
-    say("Gymnasium-env loop")
-    results["gymnasium_steps_per_s"] = 1.0 / _best(gymnasium, repeats)
+        say(label)
+        results[key] = 1.0 / _best(seconds_per_step, repeats)
 
     say("C loop (bench/qlearning_loop.c)")
     results["c_loop_steps_per_s"] = _c_loop(kernel_trajectories)
