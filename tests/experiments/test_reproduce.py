@@ -82,25 +82,32 @@ def test_rerun_resumes_without_recomputing(quick_run: Path):
     assert json.loads((quick_run / "manifest.json").read_text())["timings"]["units_skipped"] == 10
 
 
-def test_interrupt_and_resume_gives_the_same_results(tmp_path: Path, quick_run: Path):
+def test_interrupt_and_resume_gives_the_same_results(tmp_path: Path):
+    # Units of the full per-unit budget (about 0.4 s each), so that a Ctrl-C after the first two
+    # finished units reliably lands while the run is still going.
+    budget = ["--seeds", "2", "--quiet", "--set", "demo_trajectories=462"]
+    reference = tmp_path / "uninterrupted"
+    assert CliRunner().invoke(app, ["reproduce", "quadrotor", "--out", str(reference), "--workers", "2", *budget]).exit_code == 0
     out = tmp_path / "interrupted"
-    cmd = [sys.executable, "-m", "salrl.cli", "reproduce", "quadrotor", "--quick", "--out", str(out),
-           "--workers", "1", "--seeds", "2", "--quiet", *TINY]
+    cmd = [sys.executable, "-m", "salrl.cli", "reproduce", "quadrotor", "--out", str(out), "--workers", "1", *budget]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     units = out / "units"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (units.is_dir() and len(list(units.glob("*.parquet"))) >= 2):
-        time.sleep(0.05)
+        time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGINT)
-    proc.communicate(timeout=60)
-    assert proc.returncode != 0, "the run should have been interrupted"
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr.decode()
+    assert b"finished work is kept" in stderr
     done = len(list(units.glob("*.parquet")))
     assert 2 <= done < 10, f"expected a partial run, found {done} finished units"
     assert not (out / "results.parquet").exists()
     assert not list(units.glob(".*.tmp")), "an interrupted write left a temporary file"
     finished = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert finished.returncode == 0, finished.stderr
-    assert tables_equal(pq.read_table(out / "results.parquet"), pq.read_table(quick_run / "results.parquet"))
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["timings"]["units_skipped"] == done
+    assert tables_equal(pq.read_table(out / "results.parquet"), pq.read_table(reference / "results.parquet"))
 
 
 def test_dask_backend_gives_identical_results(tmp_path: Path, quick_run: Path):
