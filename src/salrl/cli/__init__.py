@@ -14,16 +14,11 @@ app = typer.Typer(
 
 
 def _register() -> None:
-    import importlib
+    # Each command module adds its commands to ``app``; heavy imports stay inside the commands,
+    # so ``salrl --help`` is fast.
+    from salrl.cli import bench, demo, reproduce, train
 
-    # Each module adds its commands to ``app``; a missing optional module is skipped.
-    for name in ("demo", "train", "reproduce", "bench"):
-        try:
-            module = importlib.import_module(f"salrl.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"salrl.cli.{name}":
-                raise
-            continue
+    for module in (reproduce, demo, train, bench):
         module.register(app)
 
 
