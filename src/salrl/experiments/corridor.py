@@ -374,7 +374,7 @@ def run_corridor_study(
         header = json.loads((Path(out_dir) / "study.json").read_text())
         if header.get("config") == json.loads(json.dumps(config.to_dict())) and header.get("rng_seed") == rng_seed:
             return CorridorStudyResult.load(Path(out_dir))
-        raise ValueError(f"{out_dir} holds a corridor study of another configuration or seed; use force to overwrite")
+        raise ValueError(f"{out_dir} holds a corridor study of another configuration or seed; use --force (force=True) to overwrite it")
 
     def say(text: str) -> None:
         if progress:
