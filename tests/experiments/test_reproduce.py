@@ -90,7 +90,11 @@ def test_interrupt_and_resume_gives_the_same_results(tmp_path: Path):
     assert CliRunner().invoke(app, ["reproduce", "quadrotor", "--out", str(reference), "--workers", "2", *budget]).exit_code == 0
     out = tmp_path / "interrupted"
     cmd = [sys.executable, "-m", "salrl.cli", "reproduce", "quadrotor", "--out", str(out), "--workers", "1", *budget]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    # A test run started in the background (as CI may be) inherits SIGINT as ignored, and Python
+    # then installs no KeyboardInterrupt handler: give the child the default disposition, as a
+    # terminal's Ctrl-C would find it.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     units = out / "units"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (units.is_dir() and len(list(units.glob("*.parquet"))) >= 2):
