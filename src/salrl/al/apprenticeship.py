@@ -26,11 +26,11 @@ import numpy as np
 from salrl.al.history import ApprenticeshipResult, IterationRecord, PolicyReport
 from salrl.al.projection import mixture_weights, projection_sequence, vote
 from salrl.data.trajectories import TrajectoryDataset
+from salrl.rl.algorithms import QLearningRL, RLAlgorithm
 from salrl.rl.engine import RolloutEngine
 from salrl.rl.evaluation import Evaluation, evaluate, evaluate_mixture
 from salrl.rl.features import FeatureMap, discounted_counts
 from salrl.rl.policies import Policy, PolicyMixture
-from salrl.rl.algorithms import QLearningRL, RLAlgorithm
 from salrl.rl.qlearning import QLearningConfig
 
 __all__ = ["ALConfig", "run_apprenticeship", "demonstration_mu", "check_demonstration"]

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from salrl.al.apprenticeship import ALConfig
-from salrl.settings import apply_overrides as _apply
 from salrl.envs.quadrotor import QuadrotorConfig
 from salrl.rl.baseline import BaselineConfig
 from salrl.rl.qlearning import QLearningConfig
 from salrl.sal.algorithm import SALConfig
+from salrl.settings import apply_overrides as _apply
 
 __all__ = ["QuadrotorExperimentConfig", "apply_overrides", "METHODS", "DEMOS"]
 

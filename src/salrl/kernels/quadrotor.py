@@ -23,8 +23,6 @@ import math
 import numpy as np
 from numba import njit
 
-from salrl.kernels.sampling import uniform_int
-
 from salrl.envs.quadrotor import (
     P_ACC0,
     P_CRASH_REWARD,
@@ -41,7 +39,7 @@ from salrl.envs.quadrotor import (
     P_Z_MAX,
     P_Z_MIN,
 )
-
+from salrl.kernels.sampling import uniform_int
 
 MODE_LEARN_HANDCRAFTED = 0
 """ε-greedy Q-learning on the RL baseline's handcrafted reward (Section V.C)."""

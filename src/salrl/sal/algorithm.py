@@ -37,8 +37,8 @@ from salrl.al.apprenticeship import (
 from salrl.al.history import ApprenticeshipResult, IterationRecord
 from salrl.al.projection import projection_sequence
 from salrl.data.trajectories import TrajectoryDataset
-from salrl.rl.engine import RolloutEngine
 from salrl.rl.algorithms import RLAlgorithm
+from salrl.rl.engine import RolloutEngine
 from salrl.rl.evaluation import evaluate, evaluation_of
 from salrl.rl.features import FeatureMap
 from salrl.rl.measures import TrajectoryMeasure
