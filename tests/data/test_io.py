@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -305,7 +306,7 @@ def test_unwritable_folder_is_a_clear_error(tmp_path, dataset, monkeypatch):
     def denied(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(io.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(tempfile, "mkstemp", denied)  # what salrl.utils.atomic_write calls
     with pytest.raises(DatasetError, match="not writable.*Permission denied") as exc:
         save_dataset(dataset, tmp_path / "demo.npz")
     _one_line_naming(exc, tmp_path / "demo.npz")

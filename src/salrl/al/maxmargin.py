@@ -87,18 +87,12 @@ def _validate(mu_expert: ArrayLike, mus: ArrayLike) -> tuple[np.ndarray, np.ndar
     """Check and convert the inputs: mu_E of shape (d,), mus of shape (k, d), all finite."""
     mu_e = np.asarray(mu_expert, dtype=float)
     if mu_e.ndim != 1 or mu_e.size == 0:
-        raise ValueError(
-            f"mu_expert must be a non-empty 1-d array of shape (d,), got shape {mu_e.shape}"
-        )
+        raise ValueError(f"mu_expert must be a non-empty 1-d array of shape (d,), got shape {mu_e.shape}")
     m = np.asarray(mus, dtype=float)
     if m.size == 0:
-        raise ValueError(
-            "mus is empty: at least one policy's feature expectation mu^(0) is needed"
-        )
+        raise ValueError("mus is empty: at least one policy's feature expectation mu^(0) is needed")
     if m.ndim != 2:
-        raise ValueError(
-            f"mus must be a 2-d array of shape (k, d), got shape {m.shape}"
-        )
+        raise ValueError(f"mus must be a 2-d array of shape (k, d), got shape {m.shape}")
     if m.shape[1] != mu_e.shape[0]:
         raise ValueError(
             f"dimension mismatch: mu_expert has d={mu_e.shape[0]} features but mus has shape "
@@ -112,10 +106,14 @@ def _validate(mu_expert: ArrayLike, mus: ArrayLike) -> tuple[np.ndarray, np.ndar
     return mu_e, m
 
 
-def _reduced_basis(mu_e: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Thin QR of D^T, D = mu_E − mus: returns (Q, R) with D^T = Q R (module docstring)."""
+def _reduced_basis(mu_e: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Thin QR of D^T, D = mu_E − mus: (Q, R) with D^T = Q R (module docstring), and R's scale.
+
+    The scale, the largest |R_ij| (1 if R = 0), is the unit in which both problems are posed, so
+    that the solvers' tolerances mean the same for any units of mu.
+    """
     q, r = np.linalg.qr((mu_e[None, :] - m).T, mode="reduced")
-    return q, r
+    return q, r, float(np.max(np.abs(r))) or 1.0
 
 
 def _solve(attempts: list[tuple[str, cp.Problem]], what: str) -> tuple[str, cp.Problem]:
@@ -123,9 +121,7 @@ def _solve(attempts: list[tuple[str, cp.Problem]], what: str) -> tuple[str, cp.P
     errors: list[str] = []
     for name, problem in attempts:
         try:
-            with (
-                warnings.catch_warnings()
-            ):  # "optimal_inaccurate" is reported in the status
+            with warnings.catch_warnings():  # "optimal_inaccurate" is reported in the status
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
                 problem.solve(solver=name)
         except cp.error.SolverError as exc:
@@ -169,19 +165,14 @@ def _simplex_weights_on(r: np.ndarray, support: np.ndarray) -> np.ndarray | None
         c = float(np.max(np.abs(r_s))) or 1.0
         a = np.vstack([r_s, np.full((1, support.size), c)])
         lam_s, _ = scipy.optimize.nnls(a, np.append(v, c))
-        if (
-            np.linalg.norm(r_s @ lam_s - v) > 1e-10 * c
-            or abs(lam_s.sum() - 1.0) > 1e-10
-        ):
+        if np.linalg.norm(r_s @ lam_s - v) > 1e-10 * c or abs(lam_s.sum() - 1.0) > 1e-10:
             return None
     lam = np.zeros(r.shape[1])
     lam[support] = np.clip(lam_s, 0.0, None)
     return lam / lam.sum()
 
 
-def _refine(
-    r: np.ndarray, supports: list[np.ndarray], scale: float
-) -> np.ndarray | None:
+def _refine(r: np.ndarray, supports: list[np.ndarray], scale: float) -> np.ndarray | None:
     """Exact hull weights from a guess of their support, certified optimal; else None.
 
     Interior-point solutions are accurate to ~1e-8 in the objective, but along directions in which
@@ -240,14 +231,11 @@ def max_margin_weights(mu_expert: ArrayLike, mus: ArrayLike) -> MaxMarginSolutio
         RuntimeError: neither CLARABEL nor SCS solves the problem.
     """
     mu_e, m = _validate(mu_expert, mus)
-    q, r = _reduced_basis(mu_e, m)
-    scale = float(np.max(np.abs(r))) or 1.0  # t is solved in units of the largest |D_j|
+    q, r, scale = _reduced_basis(mu_e, m)
     z = cp.Variable(r.shape[0])
     t = cp.Variable()
     problem = cp.Problem(cp.Maximize(t), [(r.T / scale) @ z >= t, cp.norm(z, 2) <= 1])
-    solver, _ = _solve(
-        [(name, problem) for name in _SOLVERS], "max-margin problem (Algorithm 5)"
-    )
+    solver, _ = _solve([(name, problem) for name in _SOLVERS], "max-margin problem (Algorithm 5)")
     z_opt, margin = np.asarray(z.value, dtype=float), float(t.value) * scale
     dual = np.asarray(problem.constraints[0].dual_value, dtype=float).ravel()
     lam = _refine(r, _support_guesses(dual), scale) if np.max(dual) > 0 else None
@@ -262,14 +250,10 @@ def max_margin_weights(mu_expert: ArrayLike, mus: ArrayLike) -> MaxMarginSolutio
         t_raw = float(np.min(r.T @ z_opt)) / max(1.0, float(np.linalg.norm(z_opt)))
         if t_new >= t_raw - 1e-9 * scale:
             z_opt, margin = z_new, t_new
-    return MaxMarginSolution(
-        w=q @ z_opt, margin=margin, status=str(problem.status), solver=solver
-    )
+    return MaxMarginSolution(w=q @ z_opt, margin=margin, status=str(problem.status), solver=solver)
 
 
-def closest_point_in_hull(
-    mu_expert: ArrayLike, mus: ArrayLike, *, weight_tol: float = 1e-8
-) -> HullProjection:
+def closest_point_in_hull(mu_expert: ArrayLike, mus: ArrayLike, *, weight_tol: float = 1e-8) -> HullProjection:
     """Project mu_E onto conv{mu^(j)}: the post-processing step of Abbeel & Ng 2004, Section 3.
 
     Solves the QP over the simplex ``min ||mu_E − mu||_2 s.t. mu = sum_j lambda_j mu^(j),
@@ -300,10 +284,7 @@ def closest_point_in_hull(
         lam = np.ones(1)
         status = cp.OPTIMAL
     else:
-        _, r = _reduced_basis(mu_e, m)
-        scale = (
-            float(np.max(np.abs(r))) or 1.0
-        )  # keep the QP well scaled for any units of mu
+        _, r, scale = _reduced_basis(mu_e, m)
         x = cp.Variable(k)
         simplex = [x >= 0, cp.sum(x) == 1]
         # The norm itself (a second-order cone) for CLARABEL: an interior-point solver is accurate
@@ -320,14 +301,7 @@ def closest_point_in_hull(
         if lam is None:
             lam = np.where(raw < weight_tol, 0.0, raw)
             if lam.sum() <= 0.0:
-                raise RuntimeError(
-                    f"convex-hull projection QP returned no positive weight: {raw}"
-                )
+                raise RuntimeError(f"convex-hull projection QP returned no positive weight: {raw}")
             lam = lam / lam.sum()
     point = lam @ m
-    return HullProjection(
-        weights=lam,
-        point=point,
-        distance=float(np.linalg.norm(mu_e - point)),
-        status=str(status),
-    )
+    return HullProjection(weights=lam, point=point, distance=float(np.linalg.norm(mu_e - point)), status=str(status))

@@ -24,15 +24,15 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
 from salrl.data.trajectories import TrajectoryDataset
+from salrl.utils import atomic_write
 
 __all__ = [
     "FORMAT_NAME",
@@ -96,10 +96,9 @@ def _meta_json(dataset: TrajectoryDataset) -> str:
 def save_dataset(dataset: TrajectoryDataset, path: str | os.PathLike[str]) -> Path:
     """Write ``dataset`` to ``path`` (exactly that name; ``.npz`` is recommended) atomically.
 
-    The arrays go to a temporary file in the destination folder, which is flushed, fsynced and
-    then renamed over ``path`` with ``os.replace``: either the complete new file is there or the
-    previous state is untouched. Raises :class:`DatasetError` when the dataset's env config or
-    metadata is not JSON-serialisable or the folder cannot be written to. Returns the path.
+    The write goes through :func:`salrl.utils.atomic_write`: either the complete new file is there
+    or the previous state is untouched. Raises :class:`DatasetError` when the dataset's env config
+    or metadata is not JSON-serialisable or the folder cannot be written to. Returns the path.
     """
     if not isinstance(dataset, TrajectoryDataset):
         raise TypeError(f"save_dataset expects a TrajectoryDataset, got {type(dataset).__name__}")
@@ -118,56 +117,28 @@ def save_dataset(dataset: TrajectoryDataset, path: str | os.PathLike[str]) -> Pa
     if dataset.rewards is not None:
         arrays["rewards"] = np.ascontiguousarray(dataset.rewards)
 
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent
     if not folder.exists():
         raise DatasetError(f"cannot write {path}: folder {folder} does not exist")
     if not folder.is_dir():
         raise DatasetError(f"cannot write {path}: {folder} is not a folder")
     if path.is_dir():
         raise DatasetError(f"cannot write {path}: it is a folder")
+    opened = False
+
+    def write(fh: BinaryIO) -> None:
+        nonlocal opened
+        opened = True
+        np.savez_compressed(fh, **arrays)
+
     try:
-        fd, tmp_name = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+        atomic_write(path, write)
     except OSError as exc:
-        raise DatasetError(f"cannot write {path}: folder {folder} is not writable ({_one_line(exc.strerror or exc)})") from exc
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _default_file_mode())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
-        if isinstance(exc, OSError):
-            raise DatasetError(f"cannot write {path}: {_one_line(exc.strerror or exc)}") from exc
-        raise
-    _fsync_folder(folder)
+        reason = _one_line(exc.strerror or exc)
+        if not opened:  # the temporary file could not even be created
+            raise DatasetError(f"cannot write {path}: folder {folder} is not writable ({reason})") from exc
+        raise DatasetError(f"cannot write {path}: {reason}") from exc
     return path
-
-
-def _default_file_mode() -> int:
-    # mkstemp creates 0600; give the final file the mode ``open()`` would (0666 minus the umask).
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def _fsync_folder(folder: Path) -> None:
-    """Make the rename durable where the platform allows it (best effort)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 # ---------------------------------------------------------------------------------------- reading

@@ -211,28 +211,28 @@ class CorridorConfig:
         return cls(**kwargs)
 
 
+def _step_tables(config: CorridorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`CorridorConfig.transition` of every (s, a): next state, reward, terminated, success."""
+    steps = [config.transition(s, a) for s in range(config.n_states) for a in range(config.n_actions)]
+    shape = (config.n_states, config.n_actions)
+    return tuple(np.array(column).reshape(shape) for column in zip(*steps))
+
+
 class CorridorModel:
     """The exact tabular model of a corridor (what model-based IRL may read, like FrozenLake's ``P``)."""
 
     def __init__(self, config: CorridorConfig | None = None):
         self.config = config or CorridorConfig()
         n, m = self.config.n_states, self.config.n_actions
+        next_state, _, terminal, success = _step_tables(self.config)
         self.P = np.zeros((n, m, n))
         """P[s, a, s']: probability of observing s' after a in s (deterministic: one-hot rows)."""
-        self.terminal = np.zeros((n, m), dtype=bool)
+        self.P[np.arange(n)[:, None], np.arange(m), next_state] = 1.0
+        self.terminal = terminal
         """terminal[s, a]: the step ends the episode (every drop)."""
-        self.success = np.zeros((n, m), dtype=bool)
+        self.success = success
         """success[s, a]: the step ends the episode successfully (drop at the goal)."""
-        self.pickup = np.zeros((n, m), dtype=bool)
-        """pickup[s, a]: the step picks the cargo up (the R2 pair)."""
-        for s in range(n):
-            for a in range(m):
-                s1, _, term, succ = self.config.transition(s, a)
-                self.P[s, a, s1] = 1.0
-                self.terminal[s, a] = term
-                self.success[s, a] = succ
-                self.pickup[s, a] = (not term) and s1 != s and a == PICK_UP
-        for arr in (self.P, self.terminal, self.success, self.pickup):
+        for arr in (self.P, self.terminal, self.success):
             arr.setflags(write=False)
 
     @property
@@ -245,14 +245,8 @@ class CorridorModel:
 
     def reward_table(self, setting: int | tuple[float, float, float, float] | None = None) -> np.ndarray:
         """R(s, a) of eq. 3.1 as an (n_states, n_actions) table for a Table 3.2 setting (default: the config's)."""
-        values = self.config.reward_values if setting is None else dataclasses.replace(
-            self.config, reward_setting=setting).reward_values
-        r1, r2, r3, r4 = values
-        table = np.full((self.n_states, self.n_actions), r4)
-        table[self.pickup] = r2
-        table[self.terminal & ~self.success] = r3
-        table[self.success] = r1
-        return table
+        config = self.config if setting is None else dataclasses.replace(self.config, reward_setting=setting)
+        return _step_tables(config)[1]
 
     @cached_property
     def reward_tables(self) -> dict[int, np.ndarray]:
@@ -363,27 +357,13 @@ class CorridorEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_space = spaces.Discrete(config.n_states)
         self.action_space = spaces.Discrete(config.n_actions)
-        self._model: CorridorModel | None = None
+        self.model = CorridorModel(config)
+        """The exact model (``P[s, a, s']``, ``terminal``, reward tables)."""
         self._s = config.start_state
         self._t = 0
-        # Tabulated dynamics (the same numbers as CorridorConfig.transition) for a fast step.
-        n, m = config.n_states, config.n_actions
-        self._next = np.zeros((n, m), dtype=np.int64)
-        self._reward = np.zeros((n, m))
-        self._term = np.zeros((n, m), dtype=bool)
-        self._succ = np.zeros((n, m), dtype=bool)
-        for s in range(n):
-            for a in range(m):
-                self._next[s, a], self._reward[s, a], self._term[s, a], self._succ[s, a] = config.transition(s, a)
-        self._next_l, self._reward_l = self._next.tolist(), self._reward.tolist()
-        self._term_l, self._succ_l = self._term.tolist(), self._succ.tolist()
-
-    @property
-    def model(self) -> CorridorModel:
-        """The exact model (``P[s, a, s']``, ``terminal``, reward tables)."""
-        if self._model is None:
-            self._model = CorridorModel(self.config)
-        return self._model
+        # step() looks its answer up in nested lists: much faster than calling transition() or
+        # indexing numpy arrays with Python ints.
+        self._next, self._reward, self._terminal, self._success = (t.tolist() for t in _step_tables(config))
 
     @property
     def P(self) -> np.ndarray:
@@ -410,14 +390,14 @@ class CorridorEnv(gym.Env):
             a = int(action)
         except (TypeError, ValueError):
             raise ValueError(f"step: action {action!r} is not in {self.action_space}") from None
-        if not 0 <= a < 4 or a != action:
+        if not 0 <= a < self.config.n_actions or a != action:
             raise ValueError(f"step: action {action!r} is not in {self.action_space}")
         s = self._s
-        self._s = self._next_l[s][a]
+        self._s = self._next[s][a]
         self._t += 1
-        terminated = self._term_l[s][a]
+        terminated = self._terminal[s][a]
         truncated = (not terminated) and self._t >= self.config.max_steps
-        return self._s, self._reward_l[s][a], terminated, truncated, self._info(self._succ_l[s][a])
+        return self._s, self._reward[s][a], terminated, truncated, self._info(self._success[s][a])
 
     def render(self):
         if self.render_mode != "ansi":

@@ -139,12 +139,19 @@ def margin_matrix(P: np.ndarray, actions: np.ndarray, gamma: float) -> tuple[np.
     D[s, a1(s)] is zero. D[s, a] · R is the advantage of a1 over a at s under reward R (eq. 2.8).
     """
     P = np.asarray(P, dtype=np.float64)
-    n_states, n_actions, _ = P.shape
+    n_states = P.shape[0]
     actions = np.asarray(actions, dtype=np.int64)
     p_a1 = P[np.arange(n_states), actions]  # (S, S'): row s is P_{a1(s)}(s)
     inverse = np.linalg.inv(np.eye(n_states) - gamma * p_a1)
     D = (p_a1[:, None, :] - P) @ inverse
     return D, inverse
+
+
+def _other_actions(actions: np.ndarray, n_actions: int) -> np.ndarray:
+    """(S, A) mask of the pairs with a ≠ a1(s), the "a ∈ A \\ a1" of eqs. 2.9-2.10."""
+    mask = np.ones((actions.shape[0], n_actions), dtype=bool)
+    mask[np.arange(actions.shape[0]), actions] = False
+    return mask
 
 
 def solve_lp_irl(
@@ -157,18 +164,16 @@ def solve_lp_irl(
     """
     D, _ = margin_matrix(P, actions, gamma)
     n = D.shape[0]
-    rows_t, rows_c = [], []
-    eye = np.eye(n)
-    for s in range(n):
-        for a in range(D.shape[1]):
-            if a == actions[s]:
-                continue
-            # t_s − D_{s,a} R ≤ 0
-            rows_t.append(np.concatenate([-D[s, a], eye[s], np.zeros(n)]))
-            # −D_{s,a} R ≤ 0
-            rows_c.append(np.concatenate([-D[s, a], np.zeros(n), np.zeros(n)]))
-    abs_rows = np.block([[eye, np.zeros((n, n)), -eye], [-eye, np.zeros((n, n)), -eye]])
-    A_ub = np.vstack([np.array(rows_t), np.array(rows_c), abs_rows])
+    s, a = np.nonzero(_other_actions(np.asarray(actions, dtype=np.int64), D.shape[1]))
+    eye, square = np.eye(n), np.zeros((n, n))
+    pairs = np.zeros((s.size, n))
+    # Variables x = (R, t, u); one row per (s, a ≠ a1(s)) in the first two blocks.
+    A_ub = np.block([
+        [-D[s, a], eye[s], pairs],  # t_s − D_{s,a} R ≤ 0: t_s is the inner minimum of eq. 2.9
+        [-D[s, a], pairs, pairs],   # −D_{s,a} R ≤ 0: eq. 2.10
+        [eye, square, -eye],        # R − u ≤ 0
+        [-eye, square, -eye],       # −R − u ≤ 0 (with the row above: u ≥ |R|)
+    ])
     b_ub = np.zeros(A_ub.shape[0])
     c = np.concatenate([np.zeros(n), -np.ones(n), l1_penalty * np.ones(n)])
     bounds = [(-r_max, r_max)] * n + [(None, None)] * n + [(0.0, None)] * n
@@ -202,8 +207,7 @@ def lp_irl(
     reward, status = solve_lp_irl(P, actions, config.gamma, config.l1_penalty, config.r_max)
     D, inverse = margin_matrix(P, actions, config.gamma)
     margins = D @ reward
-    others = margins.copy()
-    others[np.arange(actions.shape[0]), actions] = np.inf
+    others = np.where(_other_actions(actions, margins.shape[1]), margins, np.inf)
     objective = float(others.min(axis=1).sum() - config.l1_penalty * np.abs(reward).sum())
     return LPIRLResult(
         reward=reward, transitions=P, demonstrator_actions=actions, margins=margins,

@@ -10,7 +10,6 @@ replaced while the good one's is barely touched. Nothing here is a result of the
 
 from __future__ import annotations
 
-import io
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -21,7 +20,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from salrl.utils import atomic_write_bytes
+from salrl.utils import atomic_write, atomic_write_bytes, atomic_write_npz
 
 __all__ = ["alter", "synthetic_results", "synthetic_traces", "write_synthetic_run"]
 
@@ -245,13 +244,9 @@ def write_synthetic_run(
     out_dir = Path(out_dir)
     rng = np.random.default_rng(0) if rng is None else rng
     table, manifest = synthetic_results(n_seeds, iterations, rng)
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink)
-    atomic_write_bytes(out_dir / "results.parquet", sink.getvalue().to_pybytes(), make_parents=True)
+    atomic_write(out_dir / "results.parquet", lambda fh: pq.write_table(table, fh), make_parents=True)
     atomic_write_bytes(out_dir / "manifest.json", (json.dumps(manifest, indent=2) + "\n").encode(), make_parents=True)
-    buf = io.BytesIO()
-    np.savez(buf, **synthetic_traces(rng))
-    atomic_write_bytes(out_dir / "traces.npz", buf.getvalue(), make_parents=True)
+    atomic_write_npz(out_dir / "traces.npz", synthetic_traces(rng), make_parents=True)
     return table, manifest
 
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from salrl.reporting.stats import bootstrap_ci, bootstrap_diff_ci, final_values, pivot, values_at_samples
+from salrl.reporting.stats import Pivot, bootstrap_ci, bootstrap_diff_ci, final_values, pivot, values_at_samples
 
 __all__ = [
     "Claim",
@@ -107,12 +107,18 @@ def _below(ci: dict[str, float], bound: float = 0.0) -> str:
 
 
 def _above(ci: dict[str, float], bound: float = 0.0) -> str:
+    """Claimed: the quantity is above ``bound``; :func:`_below` mirrored."""
     return _below({"lo": -ci["hi"], "hi": -ci["lo"]}, -bound)
 
 
+@dataclass(frozen=True)
 class _Ctx:
-    def __init__(self, results: pa.Table, manifest: Mapping[str, Any], rng: np.random.Generator, s: ClaimSettings):
-        self.t, self.manifest, self.rng, self.s = results, manifest, rng, s
+    """What every claim reads: the results, the manifest, the bootstrap's randomness and settings."""
+
+    results: pa.Table
+    manifest: Mapping[str, Any]
+    rng: np.random.Generator
+    settings: ClaimSettings
 
     def demo_m(self, demo: str) -> float:
         try:
@@ -122,16 +128,16 @@ class _Ctx:
 
     def final(self, method: str, demo: str, column: str = "performance") -> tuple[int, np.ndarray]:
         try:
-            it, vals = final_values(self.t, method, demo, column)
+            it, vals = final_values(self.results, method, demo, column)
         except (LookupError, ValueError) as exc:
             raise _Missing(str(exc)) from exc
         if np.all(np.isnan(vals)):
             raise _Missing(f"{method}/{demo}: {column} is missing at the final iteration")
         return it, vals
 
-    def curve(self, method: str, demo: str, column: str):
+    def curve(self, method: str, demo: str, column: str) -> Pivot:
         try:
-            p = pivot(self.t, method, demo, column)
+            p = pivot(self.results, method, demo, column)
         except ValueError as exc:
             raise _Missing(str(exc)) from exc
         if p.empty:
@@ -139,10 +145,11 @@ class _Ctx:
         return p
 
     def ci(self, values: np.ndarray) -> dict[str, float]:
-        return _ci(*bootstrap_ci(values, self.rng, self.s.n_resamples, self.s.level))
+        return _ci(*bootstrap_ci(values, self.rng, self.settings.n_resamples, self.settings.level))
 
-    def diff(self, a: np.ndarray, b: np.ndarray, paired: bool = False) -> dict[str, float]:
-        return _ci(*bootstrap_diff_ci(a, b, self.rng, self.s.n_resamples, self.s.level, paired=paired))
+    def diff(self, a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+        """mean(a) − mean(b), unpaired: ``a`` and ``b`` are independent groups of runs."""
+        return _ci(*bootstrap_diff_ci(a, b, self.rng, self.settings.n_resamples, self.settings.level))
 
 
 def _pct(level: float) -> str:
@@ -161,17 +168,11 @@ def _c1(c: _Ctx) -> Claim:
         for demo in ("bad", "good"):
             it, vals = c.final(method, demo)
             d_m = c.demo_m(demo)
-            delta = c.s.margin * d_m
+            delta = c.settings.margin * d_m
             diff = c.ci(vals - d_m)
             measured[f"{method}_{demo}_final_M"] = c.ci(vals)
             measured[f"{method}_{demo}_minus_demo_M"] = diff
-            # claimed: not better than the demonstration by more than the margin
-            if diff["lo"] > -delta:
-                parts.append(HOLDS)
-            elif diff["hi"] < -delta:
-                parts.append(DOES_NOT_HOLD)
-            else:
-                parts.append(INCONCLUSIVE)
+            parts.append(_above(diff, -delta))  # claimed: not better than the demo by more than δ
     measured["demo_good_M"] = c.demo_m("good")
     measured["demo_bad_M"] = c.demo_m("bad")
     measured["final_iteration"] = it
@@ -180,7 +181,7 @@ def _c1(c: _Ctx) -> Claim:
         "AL with or without the PFP method cannot outperform the demonstration (AL-RL and AL-PFP, both demonstrations).",
         measured, _combine(parts),
         f"For each of AL-RL and AL-PFP with each demonstration, d = M(final) − M(demo) over seeds with a "
-        f"{_pct(c.s.level)} bootstrap CI and margin δ = {c.s.margin:g}·M(demo): a group surpasses its "
+        f"{_pct(c.settings.level)} bootstrap CI and margin δ = {c.settings.margin:g}·M(demo): a group surpasses its "
         f"demonstration if the CI lies below −δ, does not if it lies above −δ. Holds if no group surpasses "
         f"(all four CIs above −δ); does not hold if any group surpasses; else inconclusive.",
     )
@@ -204,7 +205,7 @@ def _c2(c: _Ctx) -> Claim:
         "The feature expectations of the AL-PFP policies are generally more similar to the demonstration's than AL-RL's.",
         measured, _combine(parts),
         f"Per seed, ||μ − μ_D|| averaged over iterations 1..I; d = AL-PFP − AL-RL (unpaired bootstrap over seeds, "
-        f"{_pct(c.s.level)} CI). Holds if d's CI lies below 0 for both demonstrations; does not hold if it lies above 0 "
+        f"{_pct(c.settings.level)} CI). Holds if d's CI lies below 0 for both demonstrations; does not hold if it lies above 0 "
         f"for either; else inconclusive.",
     )
 
@@ -218,7 +219,7 @@ def _c3(c: _Ctx) -> Claim:
         "C3", "VI.C, VII",
         "SAL with the bad demonstration surpasses the bad demonstration.",
         measured, _below(diff),
-        f"d = M(SAL, bad, final) − M(bad demo) over seeds, {_pct(c.s.level)} bootstrap CI: holds if the CI lies below 0 "
+        f"d = M(SAL, bad, final) − M(bad demo) over seeds, {_pct(c.settings.level)} bootstrap CI: holds if the CI lies below 0 "
         f"(lower M is better), does not hold if it lies above 0, else inconclusive.",
     )
 
@@ -228,7 +229,7 @@ def _c4(c: _Ctx) -> Claim:
     _, sal_traj = c.final("sal", "bad", "trajectories")
     budget = float(np.nanmax(sal_traj))
     try:
-        rl, rl_traj = values_at_samples(c.t, "rl", "none", "performance", budget)
+        rl, rl_traj = values_at_samples(c.results, "rl", "none", "performance", budget)
     except LookupError as exc:
         raise _Missing(str(exc)) from exc
     if np.all(np.isnan(rl)):
@@ -243,7 +244,7 @@ def _c4(c: _Ctx) -> Claim:
         "When trained with the same number of samples, SAL performs much better than RL in the case of the bad demonstration.",
         measured, _below(diff),
         f"SAL (bad) at its final iteration vs Q-learning at the last phase whose trajectories do not exceed SAL's; "
-        f"d = M(SAL) − M(RL), unpaired bootstrap over seeds, {_pct(c.s.level)} CI: holds if below 0, does not hold if "
+        f"d = M(SAL) − M(RL), unpaired bootstrap over seeds, {_pct(c.settings.level)} CI: holds if below 0, does not hold if "
         f"above 0, else inconclusive.",
     )
 
@@ -259,14 +260,14 @@ def _c5(c: _Ctx) -> Claim:
     measured = {"sal_bad_final_M": m, "demo_good_M": good, "demo_bad_M": bad, "gap_closed_fraction": closed,
                 "sal_bad_minus_good_demo_M": _ci(m["mean"] - good, m["lo"] - good, m["hi"] - good),
                 "final_iteration": it}
-    f = c.s.gap_fraction
+    f = c.settings.gap_fraction
     verdict = HOLDS if closed["lo"] >= f or m["hi"] <= good else DOES_NOT_HOLD if closed["hi"] < f else INCONCLUSIVE
     return Claim(
         "C5", "VI.C, Fig. 6b, Fig. 7",
         "SAL with the bad demonstration performs almost as well as the good demonstration.",
         measured, verdict,
         f"'Almost as well' = closes at least {100 * f:g} % of the gap, g = (M_bad_demo − M_SAL)/(M_bad_demo − M_good_demo), "
-        f"with M_SAL the final mean over seeds and g's {_pct(c.s.level)} CI from M_SAL's bootstrap CI. Holds if g's CI lies "
+        f"with M_SAL the final mean over seeds and g's {_pct(c.settings.level)} CI from M_SAL's bootstrap CI. Holds if g's CI lies "
         f"at or above {f:g} (or M_SAL's CI at or below the good demonstration); does not hold if it lies below {f:g}; "
         f"else inconclusive.",
     )
@@ -282,7 +283,7 @@ def _c6(c: _Ctx) -> Claim:
         "C6", "VI.C, Fig. 7",
         "Q-learning with the handcrafted reward fails to perform better than the good demonstration but outperforms the bad one.",
         measured, verdict,
-        f"M(RL, final) over seeds with a {_pct(c.s.level)} bootstrap CI: holds if the CI lies strictly between M_good_demo "
+        f"M(RL, final) over seeds with a {_pct(c.settings.level)} bootstrap CI: holds if the CI lies strictly between M_good_demo "
         f"and M_bad_demo; does not hold if it lies entirely below M_good_demo or entirely above M_bad_demo; else inconclusive.",
     )
 
@@ -312,7 +313,7 @@ def _c7(c: _Ctx) -> Claim:
         measured, _combine(parts),
         f"For each demonstration, two parts on ||μ − μ_D|| (original μ_D): (a) drift = final − value at the iteration "
         f"(≥ 1) where the seed-mean curve is smallest, paired per seed; (b) SAL − SAL-Proj at the final iteration, "
-        f"unpaired. {_pct(c.s.level)} bootstrap CIs. A part holds if its CI lies above 0 and fails if below 0 (or, for "
+        f"unpaired. {_pct(c.settings.level)} bootstrap CIs. A part holds if its CI lies above 0 and fails if below 0 (or, for "
         f"(a), if the minimum is the final iteration). Holds if all four parts hold; does not hold if any fails; else "
         f"inconclusive.",
     )
@@ -331,14 +332,14 @@ def _c8(c: _Ctx) -> Claim:
         measured[f"{demo}_buffer_fraction_replaced"] = c.ci(frac[demo])
     diff = c.diff(cum["good"], cum["bad"])
     measured["good_minus_bad_cumulative_replaced"] = diff
-    few = c.s.few_replaced
+    few = c.settings.few_replaced
     verdict = _combine([_below(diff), _below(measured["good_buffer_fraction_replaced"], few)])
     return Claim(
         "C8", "Ch. 5 (Conclusion), VI.C",
         "With a poor demonstration SAL replaces a large amount of its trajectories; with a good one, a small amount.",
         measured, verdict,
         f"Cumulative buffer_replaced over iterations per seed (SAL), d = good − bad (unpaired bootstrap, "
-        f"{_pct(c.s.level)} CI), and the fraction of the good buffer no longer from the demonstration at the end. "
+        f"{_pct(c.settings.level)} CI), and the fraction of the good buffer no longer from the demonstration at the end. "
         f"Holds if d's CI lies below 0 and that fraction's CI lies below {few:g}; does not hold if d's CI lies above 0 "
         f"or the fraction's CI lies above {few:g}; else inconclusive.",
     )
@@ -368,8 +369,7 @@ def evaluate_claims(
     A claim whose data is absent (a method not run, a column missing) is returned as
     ``inconclusive`` with ``measured = {"missing": reason}`` rather than raising.
     """
-    s = settings or ClaimSettings()
-    ctx = _Ctx(results, manifest, rng, s)
+    ctx = _Ctx(results, manifest, rng, settings or ClaimSettings())
     out = []
     for cid, section, short, fn in CLAIMS:
         try:

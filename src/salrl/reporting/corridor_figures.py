@@ -50,16 +50,17 @@ SERIES_STYLE = {
 }
 """Label → (colour, line style, legend text); Okabe–Ito colours."""
 
-_SHORT_ACTIONS = ("1\nforward", "2\nbackward", "3\npick up", "4\ndrop")
+_TICK_LABELS = tuple(name.replace(" ", "\n", 1) for name in ACTION_NAMES)  # "1\nforward", …
 
 
 def heatmap_figure(values: np.ndarray, title: str, colour_label: str, n_blocks: int = 10):
     """Two-panel heat map of an (2·n_blocks, 4) table, or of an (2·n_blocks,) state table broadcast over actions."""
+    n_actions = len(ACTION_NAMES)
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 1:
-        values = np.repeat(values[:, None], len(ACTION_NAMES), axis=1)
-    if values.shape != (2 * n_blocks, len(ACTION_NAMES)):
-        raise ValueError(f"expected a ({2 * n_blocks}, 4) table, got {values.shape}")
+        values = np.repeat(values[:, None], n_actions, axis=1)
+    if values.shape != (2 * n_blocks, n_actions):
+        raise ValueError(f"expected a ({2 * n_blocks}, {n_actions}) table, got {values.shape}")
     with matplotlib.rc_context(STYLE | {"axes.grid": False}):
         fig, axes = new_figure(1, 2, size=(7.0, 5.4))
         vmin, vmax = float(values.min()), float(values.max())
@@ -71,12 +72,12 @@ def heatmap_figure(values: np.ndarray, title: str, colour_label: str, n_blocks: 
             block = values[k * n_blocks:(k + 1) * n_blocks]
             image = ax.imshow(block, cmap="viridis", vmin=vmin, vmax=vmax, aspect="auto")
             ax.set_title(panel)
-            ax.set_xticks(range(4), _SHORT_ACTIONS)
+            ax.set_xticks(range(n_actions), _TICK_LABELS)
             ax.set_yticks(range(n_blocks), [str(b) for b in range(1, n_blocks + 1)])
             ax.set_xlabel("action")
             ax.set_ylabel("block")
             for i in range(n_blocks):
-                for j in range(4):
+                for j in range(n_actions):
                     v = block[i, j]
                     light = (v - vmin) / span > 0.6
                     ax.text(j, i, _fmt(v), ha="center", va="center", fontsize=6.5,
@@ -108,6 +109,7 @@ def success_figure(result: "CorridorStudyResult", rng: np.random.Generator):
             if label not in result.success:
                 continue
             s = result.success[label].astype(np.float64)
+            # Mean of each run over its last `window` episodes, at every episode from `window` on.
             c = np.cumsum(np.concatenate([np.zeros((s.shape[0], 1)), s], axis=1), axis=1)
             curves = (c[:, window:] - c[:, :-window]) / window
             x = np.arange(window, s.shape[1] + 1)
@@ -129,7 +131,6 @@ def success_figure(result: "CorridorStudyResult", rng: np.random.Generator):
 def write_corridor_figures(result: "CorridorStudyResult", fig_dir: Path, rng: np.random.Generator | None = None) -> list[Path]:
     """Write Figures 3.4-3.8 as PNG and SVG into ``fig_dir``; returns the paths (PNG, SVG per figure)."""
     fig_dir = Path(fig_dir)
-    fig_dir.mkdir(parents=True, exist_ok=True)
     if rng is None:
         rng = np.random.default_rng(np.random.SeedSequence(result.rng_seed, spawn_key=(0xF1C,)))
     n = result.config.env.n_blocks
