@@ -161,6 +161,19 @@ def _pct(level: float) -> str:
 # --------------------------------------------------------------------------------------------
 
 
+#: Where in the thesis each claim is made (one place, used by the claims and by their fallbacks).
+SECTIONS = {
+    "C1": "VI.B, Fig. 5b/5d",
+    "C2": "VI.B, Fig. 5a/5c",
+    "C3": "VI.C, VII",
+    "C4": "VI.C, Fig. 7, VII",
+    "C5": "VI.C, Fig. 6b, Fig. 7",
+    "C6": "VI.C, Fig. 7",
+    "C7": "VI.C, Fig. 6a/6c",
+    "C8": "VI.C, Ch. 5 (Conclusion)",
+}
+
+
 def _c1(c: _Ctx) -> Claim:
     measured: dict[str, Any] = {}
     parts = []
@@ -177,7 +190,7 @@ def _c1(c: _Ctx) -> Claim:
     measured["demo_bad_M"] = c.demo_m("bad")
     measured["final_iteration"] = it
     return Claim(
-        "C1", "VI.B, Fig. 5b/5d",
+        "C1", SECTIONS["C1"],
         "AL with or without the PFP method cannot outperform the demonstration (AL-RL and AL-PFP, both demonstrations).",
         measured, _combine(parts),
         f"For each of AL-RL and AL-PFP with each demonstration, d = M(final) − M(demo) over seeds with a "
@@ -201,7 +214,7 @@ def _c2(c: _Ctx) -> Claim:
         measured[f"{demo}_pfp_minus_rl"] = diff
         parts.append(_below(diff))
     return Claim(
-        "C2", "VI.B, Fig. 5a/5c",
+        "C2", SECTIONS["C2"],
         "The feature expectations of the AL-PFP policies are generally more similar to the demonstration's than AL-RL's.",
         measured, _combine(parts),
         f"Per seed, ||μ − μ_D|| averaged over iterations 1..I; d = AL-PFP − AL-RL (unpaired bootstrap over seeds, "
@@ -216,7 +229,7 @@ def _c3(c: _Ctx) -> Claim:
     diff = c.ci(vals - d_m)
     measured = {"sal_bad_final_M": c.ci(vals), "demo_bad_M": d_m, "sal_minus_demo_M": diff, "final_iteration": it}
     return Claim(
-        "C3", "VI.C, VII",
+        "C3", SECTIONS["C3"],
         "SAL with the bad demonstration surpasses the bad demonstration.",
         measured, _below(diff),
         f"d = M(SAL, bad, final) − M(bad demo) over seeds, {_pct(c.settings.level)} bootstrap CI: holds if the CI lies below 0 "
@@ -240,7 +253,7 @@ def _c4(c: _Ctx) -> Claim:
         "sal_trajectories": int(budget), "rl_trajectories": int(np.nanmax(rl_traj)), "final_iteration": it,
     }
     return Claim(
-        "C4", "VI.C, Fig. 7, VII",
+        "C4", SECTIONS["C4"],
         "When trained with the same number of samples, SAL performs much better than RL in the case of the bad demonstration.",
         measured, _below(diff),
         f"SAL (bad) at its final iteration vs Q-learning at the last phase whose trajectories do not exceed SAL's; "
@@ -263,7 +276,7 @@ def _c5(c: _Ctx) -> Claim:
     f = c.settings.gap_fraction
     verdict = HOLDS if closed["lo"] >= f or m["hi"] <= good else DOES_NOT_HOLD if closed["hi"] < f else INCONCLUSIVE
     return Claim(
-        "C5", "VI.C, Fig. 6b, Fig. 7",
+        "C5", SECTIONS["C5"],
         "SAL with the bad demonstration performs almost as well as the good demonstration.",
         measured, verdict,
         f"'Almost as well' = closes at least {100 * f:g} % of the gap, g = (M_bad_demo − M_SAL)/(M_bad_demo − M_good_demo), "
@@ -280,7 +293,7 @@ def _c6(c: _Ctx) -> Claim:
     verdict = _combine([_above(m, good), _below(m, bad)])
     measured = {"rl_final_M": m, "demo_good_M": good, "demo_bad_M": bad, "final_iteration": it}
     return Claim(
-        "C6", "VI.C, Fig. 7",
+        "C6", SECTIONS["C6"],
         "Q-learning with the handcrafted reward fails to perform better than the good demonstration but outperforms the bad one.",
         measured, verdict,
         f"M(RL, final) over seeds with a {_pct(c.settings.level)} bootstrap CI: holds if the CI lies strictly between M_good_demo "
@@ -308,7 +321,7 @@ def _c7(c: _Ctx) -> Claim:
         measured[f"sal_minus_sal-proj_{demo}_final_fe_distance"] = vs_proj
         parts.append(_above(vs_proj))
     return Claim(
-        "C7", "VI.C, Fig. 6a/6c",
+        "C7", SECTIONS["C7"],
         "The feature expectations of the SAL policies drift away from the demonstration's, while SAL-Proj stays close to it.",
         measured, _combine(parts),
         f"For each demonstration, two parts on ||μ − μ_D|| (original μ_D): (a) drift = final − value at the iteration "
@@ -335,7 +348,7 @@ def _c8(c: _Ctx) -> Claim:
     few = c.settings.few_replaced
     verdict = _combine([_below(diff), _below(measured["good_buffer_fraction_replaced"], few)])
     return Claim(
-        "C8", "Ch. 5 (Conclusion), VI.C",
+        "C8", SECTIONS["C8"],
         "With a poor demonstration SAL replaces a large amount of its trajectories; with a good one, a small amount.",
         measured, verdict,
         f"Cumulative buffer_replaced over iterations per seed (SAL), d = good − bad (unpaired bootstrap, "
@@ -345,17 +358,17 @@ def _c8(c: _Ctx) -> Claim:
     )
 
 
-CLAIMS: tuple[tuple[str, str, str, Callable[[_Ctx], Claim]], ...] = (
-    ("C1", "VI.B, Fig. 5b/5d", "AL-RL and AL-PFP do not surpass their demonstration.", _c1),
-    ("C2", "VI.B, Fig. 5a/5c", "AL-PFP is closer to μ_D than AL-RL.", _c2),
-    ("C3", "VI.C, VII", "SAL with the bad demonstration surpasses the bad demonstration.", _c3),
-    ("C4", "VI.C, Fig. 7, VII", "SAL (bad demonstration) surpasses Q-learning at equal samples.", _c4),
-    ("C5", "VI.C, Fig. 6b, Fig. 7", "SAL with the bad demonstration approaches the good demonstration.", _c5),
-    ("C6", "VI.C, Fig. 7", "Q-learning lies between the two demonstrations.", _c6),
-    ("C7", "VI.C, Fig. 6a/6c", "SAL's feature expectations drift away from the demonstration.", _c7),
-    ("C8", "Ch. 5 (Conclusion)", "With the good demonstration few buffer trajectories are replaced.", _c8),
+CLAIMS: tuple[tuple[str, str, Callable[[_Ctx], Claim]], ...] = (
+    ("C1", "AL-RL and AL-PFP do not surpass their demonstration.", _c1),
+    ("C2", "AL-PFP is closer to μ_D than AL-RL.", _c2),
+    ("C3", "SAL with the bad demonstration surpasses the bad demonstration.", _c3),
+    ("C4", "SAL (bad demonstration) surpasses Q-learning at equal samples.", _c4),
+    ("C5", "SAL with the bad demonstration approaches the good demonstration.", _c5),
+    ("C6", "Q-learning lies between the two demonstrations.", _c6),
+    ("C7", "SAL's feature expectations drift away from the demonstration.", _c7),
+    ("C8", "With the good demonstration few buffer trajectories are replaced.", _c8),
 )
-"""(id, section, short claim, evaluator) of every claim, in report order."""
+"""(id, short claim, evaluator) of every claim, in report order; sections are in :data:`SECTIONS`."""
 
 
 def evaluate_claims(
@@ -371,11 +384,11 @@ def evaluate_claims(
     """
     ctx = _Ctx(results, manifest, rng, settings or ClaimSettings())
     out = []
-    for cid, section, short, fn in CLAIMS:
+    for cid, short, fn in CLAIMS:
         try:
             out.append(fn(ctx))
         except _Missing as exc:
-            out.append(Claim(cid, section, short, {"missing": str(exc)}, INCONCLUSIVE,
+            out.append(Claim(cid, SECTIONS[cid], short, {"missing": str(exc)}, INCONCLUSIVE,
                              "Inconclusive because the data this claim needs is absent from the results."))
     return out
 
