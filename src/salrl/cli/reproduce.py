@@ -16,6 +16,26 @@ __all__ = ["register"]
 _VERDICT_STYLE = {"holds": "green", "does not hold": "red", "inconclusive": "yellow"}
 
 
+def _performance_table(path: Path) -> Table:
+    """Final-iteration performance of every (method, demonstration): mean and range over seeds."""
+    import numpy as np  # noqa: PLC0415
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    from salrl.reporting.stats import final_values  # noqa: PLC0415
+
+    results = pq.read_table(path)
+    table = Table(title="Final performance M (eq. 9, lower is better) over seeds")
+    for column in ("method", "demo", "iteration", "trajectories", "mean M", "min", "max"):
+        table.add_column(column, justify="left" if column in ("method", "demo") else "right")
+    pairs = sorted(set(zip(results.column("method").to_pylist(), results.column("demo").to_pylist())))
+    for method, demo in pairs:
+        iteration, values = final_values(results, method, demo, "performance")
+        _, samples = final_values(results, method, demo, "trajectories")
+        table.add_row(method, demo, str(iteration), f"{int(np.nanmax(samples)):,}", f"{np.nanmean(values):.1f}",
+                      f"{np.nanmin(values):.1f}", f"{np.nanmax(values):.1f}")
+    return table
+
+
 def register(app: typer.Typer) -> None:
     @app.command("reproduce")
     def reproduce_command(
@@ -42,6 +62,8 @@ def register(app: typer.Typer) -> None:
             return reproduce(options)
 
         summary = run_guarded(go)
+        if "quadrotor" in summary.seconds:
+            console.print(_performance_table(summary.out / "results.parquet"))
         table = Table(title="Claims of the thesis, checked against this run", show_lines=False)
         table.add_column("id")
         table.add_column("claim")
