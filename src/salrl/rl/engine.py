@@ -65,7 +65,7 @@ class RolloutBatch:
         return float(self.measure.mean())
 
 
-def _check_gamma(gamma: float) -> float:
+def check_gamma(gamma: float) -> float:
     gamma = float(gamma)
     if not 0.0 <= gamma < 1.0:  # also refuses NaN
         raise ValueError(f"gamma must lie in [0, 1), got {gamma!r}")
@@ -170,7 +170,7 @@ class QuadrotorEngine(RolloutEngine):
         self.n_states = self.config.n_states
         self.n_actions = self.config.n_actions
         self.horizon = self.config.horizon
-        self.gamma = _check_gamma(gamma)
+        self.gamma = check_gamma(gamma)
         self.measure_fn = TrackingError(self.config.target_z_bin, self.config.n_v_bins)
         self._params = self.config.kernel_params()
         self._initial_states = np.arange(self.n_states, dtype=np.int64)
@@ -278,7 +278,7 @@ class GymEngine(RolloutEngine):
         self.n_states = int(self.env.observation_space.n)
         self.n_actions = int(self.env.action_space.n)
         self.horizon = int(horizon)
-        self.gamma = _check_gamma(gamma)
+        self.gamma = check_gamma(gamma)
         self.start = start
         self.measure_fn = measure or Return()
         spec = getattr(self.env, "spec", None)
