@@ -53,9 +53,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from salrl.al.apprenticeship import ALConfig, run_apprenticeship
-from salrl.rl.algorithms import PlanningRL
-from salrl.envs.corridor import DROP, PICK_UP, CorridorConfig, CorridorEnv, CorridorModel
+from salrl.envs.corridor import (
+    DROP,
+    PICK_UP,
+    CorridorConfig,
+    CorridorEnv,
+    CorridorModel,
+)
 from salrl.irl.lp import LPIRLConfig, LPIRLResult, lp_irl, sink_terminals
+from salrl.rl.algorithms import PlanningRL
 from salrl.rl.engine import GymEngine, RolloutBatch
 from salrl.rl.features import OneHotFeatures
 from salrl.rl.policies import Policy

@@ -366,8 +366,14 @@ def _progress(enabled: bool, total: int, done: int) -> Iterator[Callable[[Unit, 
         yield lambda unit, seconds: None
         return
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                               TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     bar = Progress(
         TextColumn("units"), BarColumn(), MofNCompleteColumn(), TextColumn("last {task.fields[last]}"),

@@ -39,7 +39,7 @@ from salrl.envs.quadrotor import (
     P_Z_MAX,
     P_Z_MIN,
 )
-from salrl.kernels.sampling import uniform_int
+from salrl.kernels.sampling import eq8_learning_rate, uniform_int
 
 MODE_LEARN_HANDCRAFTED = 0
 """ε-greedy Q-learning on the RL baseline's handcrafted reward (Section V.C)."""
@@ -144,6 +144,7 @@ def rollouts(
         z_bin_of[st] = st // n_v
     learning = mode == MODE_LEARN_HANDCRAFTED or mode == MODE_LEARN_TABLE
     n_alpha = alpha_table.shape[0]
+    alpha0, alpha_decay, alpha_min = alpha_params[0], alpha_params[1], alpha_params[2]
     record = states_out.shape[0] > 0
     t_global = step_count
     for i in range(start_states.shape[0]):
@@ -189,7 +190,7 @@ def rollouts(
                 if t_global <= n_alpha:
                     alpha = alpha_table[t_global - 1]
                 else:
-                    alpha = max(alpha_params[2], alpha_params[0] * alpha_params[1] ** (t_global - 1))
+                    alpha = eq8_learning_rate(t_global, alpha0, alpha_decay, alpha_min)
                 q[s, a] += alpha * (r + gamma * max(q[s1, 0], q[s1, 1]) - q[s, a])
             s = s1
         measure_out[i] = measure

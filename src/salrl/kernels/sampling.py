@@ -1,10 +1,10 @@
-"""Random-number helpers shared by the compiled kernels and the Python paths."""
+"""Scalar helpers shared by the compiled kernels and the Python paths (random integers, eq. 8)."""
 
 from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["uniform_int"]
+__all__ = ["uniform_int", "eq8_learning_rate"]
 
 
 @njit(cache=True, nogil=True)
@@ -17,3 +17,9 @@ def uniform_int(u, n):
     integer (kernels, Gymnasium environment, Python engines) uses it, so they draw identically.
     """
     return min(int(u * n), n - 1)
+
+
+@njit(cache=True, nogil=True)
+def eq8_learning_rate(t, alpha0, decay, alpha_min):
+    """Eq. 8: α_t = max(α_min, α0 · decay^(t−1)) for the learner's step t ≥ 1 (scalars only)."""
+    return max(alpha_min, alpha0 * decay ** (t - 1))

@@ -17,7 +17,7 @@ from salrl.kernels.quadrotor import (
     MODE_LEARN_HANDCRAFTED,
     MODE_LEARN_TABLE,
 )
-from salrl.kernels.sampling import uniform_int
+from salrl.kernels.sampling import eq8_learning_rate, uniform_int
 
 __all__ = ["model_rollouts"]
 
@@ -38,6 +38,7 @@ def model_rollouts(
     n_outcomes = next_cdf.shape[2]
     learning = mode == MODE_LEARN_HANDCRAFTED or mode == MODE_LEARN_TABLE
     n_alpha = alpha_table.shape[0]
+    alpha0, alpha_decay, alpha_min = alpha_params[0], alpha_params[1], alpha_params[2]
     record = states_out.shape[0] > 0
     t_global = step_count
     for i in range(start_states.shape[0]):
@@ -98,7 +99,7 @@ def model_rollouts(
                 if t_global <= n_alpha:
                     alpha = alpha_table[t_global - 1]
                 else:
-                    alpha = max(alpha_params[2], alpha_params[0] * alpha_params[1] ** (t_global - 1))
+                    alpha = eq8_learning_rate(t_global, alpha0, alpha_decay, alpha_min)
                 target = r
                 if not terminal:
                     best_next = q[s1, 0]

@@ -23,7 +23,14 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from salrl.reporting.stats import Pivot, bootstrap_ci, bootstrap_diff_ci, final_values, pivot, values_at_samples
+from salrl.reporting.stats import (
+    Pivot,
+    bootstrap_ci,
+    bootstrap_diff_ci,
+    final_values,
+    pivot,
+    values_at_samples,
+)
 
 __all__ = [
     "Claim",

@@ -29,9 +29,15 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 
-from salrl.utils import atomic_write_bytes
-from salrl.reporting.claims import VERDICTS, Claim, ClaimSettings, claims_to_json, evaluate_claims
+from salrl.reporting.claims import (
+    VERDICTS,
+    Claim,
+    ClaimSettings,
+    claims_to_json,
+    evaluate_claims,
+)
 from salrl.reporting.figures import FIGURES, write_figures
+from salrl.utils import atomic_write_bytes
 
 __all__ = ["build_report", "format_measured", "write_report"]
 

@@ -151,6 +151,17 @@ class RolloutEngine(abc.ABC):
                 "used for feature expectations"
             )
 
+    def prepare_learning(
+        self, learner: QLearner, start_states: np.ndarray, reward: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The checks every compiled ``learn`` makes before its kernel runs: (start states, reward table)."""
+        self.check_learner(learner)
+        starts = self.check_starts(start_states)
+        table = self.check_reward(reward)
+        if not learner.q.flags.c_contiguous or learner.q.dtype != np.float64:
+            learner.q = np.ascontiguousarray(learner.q, dtype=np.float64)
+        return starts, table
+
     def check_starts(self, start_states: np.ndarray) -> np.ndarray:
         starts = np.asarray(start_states, dtype=np.int64)
         if starts.ndim != 1:
@@ -201,11 +212,7 @@ class QuadrotorEngine(RolloutEngine):
     def learn(self, learner, start_states, rng, reward=None, record=False):
         from salrl.kernels import quadrotor as kernel  # noqa: PLC0415  (compiles on first use)
 
-        self.check_learner(learner)
-        starts = self.check_starts(start_states)
-        table = self.check_reward(reward)
-        if not learner.q.flags.c_contiguous or learner.q.dtype != np.float64:
-            learner.q = np.ascontiguousarray(learner.q, dtype=np.float64)
+        starts, table = self.prepare_learning(learner, start_states, reward)
         mode = kernel.MODE_LEARN_HANDCRAFTED if table is None else kernel.MODE_LEARN_TABLE
         out = self._buffers(starts.shape[0], record)
         learner.steps = int(kernel.rollouts(

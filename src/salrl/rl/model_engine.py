@@ -139,11 +139,7 @@ class TabularModelEngine(RolloutEngine):
     def learn(self, learner, start_states, rng, reward=None, record=False):
         from salrl.kernels.quadrotor import MODE_LEARN_HANDCRAFTED, MODE_LEARN_TABLE  # noqa: PLC0415
 
-        self.check_learner(learner)
-        starts = self.check_starts(start_states)
-        table = self.check_reward(reward)
-        if not learner.q.flags.c_contiguous or learner.q.dtype != np.float64:
-            learner.q = np.ascontiguousarray(learner.q, dtype=np.float64)
+        starts, table = self.prepare_learning(learner, start_states, reward)
         mode = MODE_LEARN_HANDCRAFTED if table is None else MODE_LEARN_TABLE
         return self._run(mode, starts, rng, record, learner.q, _NO_TABLE if table is None else table,
                          _NO_ACTIONS, _NO_TABLE, learner.config.epsilon, learner)

@@ -65,7 +65,9 @@ class QLearningConfig:
         table = self.alpha_table()
         if t <= table.shape[0]:
             return float(table[t - 1])
-        return max(self.alpha_min, self.alpha0 * self.alpha_decay ** (t - 1))
+        from salrl.kernels.sampling import eq8_learning_rate  # noqa: PLC0415
+
+        return float(eq8_learning_rate.py_func(t, self.alpha0, self.alpha_decay, self.alpha_min))
 
     @property
     def alpha_params(self) -> np.ndarray:
