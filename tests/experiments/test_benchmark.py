@@ -47,8 +47,8 @@ def test_every_registered_id_resolves_to_a_runnable_entry():
 
 @pytest.mark.slow
 def test_every_method_of_the_registry_runs_on_a_users_task_within_its_budget():
-    expected = {"sal", "sal-no-pfp", "sal-no-buffer", "al-proj", "al-max-margin", "q-learning", "mwal", "mce-irl",
-                "bc", "trex", "drex", "sil", "dqfd", "iql", "optimum"}  # fmt: skip
+    expected = {"sal", "sal-no-pfp", "sal-no-buffer", "al-proj", "al-max-margin", "q-learning", "q-learning-measure",
+                "mwal", "mce-irl", "bc", "trex", "drex", "sil", "dqfd", "iql", "optimum"}  # fmt: skip
     assert set(METHODS) == expected
     spec = _user_task()
     run = run_benchmark([spec], None, seeds=1, quick=True)

@@ -19,6 +19,7 @@ from salrl.methods.thesis import (
     run_al_proj,
     run_optimum,
     run_q_learning,
+    run_q_learning_measure,
     run_sal_method,
     run_sal_no_buffer,
     run_sal_no_pfp,
@@ -76,6 +77,9 @@ _SPECS = (
                "Apprenticeship learning, max-margin method (Abbeel & Ng 2004), output π̂_i (eq. 4)"),
     MethodSpec("q-learning", run_q_learning, frozenset({"reward"}),
                "Q-learning (eq. 8) on the environment's reward in sample-matched phases (Section V.C)"),
+    MethodSpec("q-learning-measure", run_q_learning_measure, frozenset({"measure"}),
+               "Q-learning (eq. 8) on the step reward whose return is −M_τ, its step size restarted every phase: "
+               "the fair baseline rl-tracking (CLARIFICATIONS 8)"),
     MethodSpec("mwal", mwal.run_mwal, mwal.INFORMATION,
                "Multiplicative Weights AL (Syed & Schapire 2007, Algorithm 1): beats the expert given feature signs"),
     MethodSpec("mce-irl", mce_irl.run_mce_irl, mce_irl.INFORMATION,

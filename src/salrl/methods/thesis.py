@@ -8,6 +8,10 @@
   Abbeel & Ng 2004, Algorithm 5 of the seed's appendix); its output policy is π̂_i of eq. 4 (AL-PFP), the
   deterministic policy the quadrotor study compares SAL with.
 * **Q-learning** on the environment's reward (Section V.C), in sample-matched phases (SEED-NOTES 11).
+* **Q-learning on the measure** (``q-learning-measure``): the same phases on the step reward whose return is
+  −M_τ of the task's measure, eq. 8's step size restarted every phase as AL/SAL's inner Q-learning restarts it
+  every iteration. It is the quadrotor study's fair baseline ``rl-tracking`` (CLARIFICATIONS 8): it reads the
+  measure SAL's buffer ranks by, and nothing else, so SAL is compared with what the measure alone buys.
 * **The optimum** where a model is known: the best stationary policy of exact planning over the episode's
   horizon (:func:`salrl.mdp.stationary_optimum`), 0 environment trajectories.
 
@@ -37,6 +41,7 @@ __all__ = [
     "run_al_proj",
     "run_optimum",
     "run_q_learning",
+    "run_q_learning_measure",
     "run_sal_method",
     "run_sal_no_buffer",
     "run_sal_no_pfp",
@@ -45,6 +50,7 @@ __all__ = [
 SAL_INFORMATION = frozenset({"demo", "measure"})
 AL_INFORMATION = frozenset({"demo"})
 Q_INFORMATION = frozenset({"reward"})
+Q_MEASURE_INFORMATION = frozenset({"measure"})
 OPTIMUM_INFORMATION = frozenset({"model"})
 
 
@@ -169,6 +175,25 @@ def run_q_learning(
     result = run_q_learning_baseline(task.engine, task.features, rng, phases, qlearning=config)
     curve = [CurvePoint(h.trajectories, h.performance, h.crossings, h.crossing_fraction) for h in result.history]
     return MethodResult("q-learning", Q_INFORMATION, result.policy, curve, {"q": result.q})
+
+
+def run_q_learning_measure(
+    task: Task,
+    demonstration: TrajectoryDataset,
+    rng: SeedLike,
+    budget: Budget,
+    config: QLearningConfig | None = None,
+) -> MethodResult:
+    """Q-learning (eq. 8) on the step reward matching the task's measure (:meth:`RolloutEngine.measure_reward
+    <salrl.rl.engine.RolloutEngine.measure_reward>`: the tracking error of eq. 10 on the quadrotor, the
+    environment's reward where the measure is the return), ignoring the demonstration, in the phases of
+    :func:`run_q_learning`, with eq. 8's step size restarted every phase (the ``rl-tracking`` baseline)."""
+    _check_budget(budget)
+    phases = BaselineConfig(budget.iterations, budget.train_trajectories + len(task.engine.initial_states),
+                            restart_step_size=True, reward=task.measure.name)  # fmt: skip
+    result = run_q_learning_baseline(task.engine, task.features, rng, phases, qlearning=config)
+    curve = [CurvePoint(h.trajectories, h.performance, h.crossings, h.crossing_fraction) for h in result.history]
+    return MethodResult("q-learning-measure", Q_MEASURE_INFORMATION, result.policy, curve, {"q": result.q})
 
 
 def run_optimum(
