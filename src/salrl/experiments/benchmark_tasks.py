@@ -48,6 +48,7 @@ from salrl.data.trajectories import TrajectoryDataset
 from salrl.demos.pd import pd_controller
 from salrl.envs.corridor import DROP, CorridorConfig
 from salrl.envs.quadrotor import QuadrotorConfig, QuadrotorEngine
+from salrl.envs.registration import resolve_env_id
 from salrl.mdp import finite_horizon_values, stationary_optimum
 from salrl.methods.base import Budget, Task
 from salrl.rl.features import OneHotFeatures
@@ -361,8 +362,8 @@ class _Entry:
 
 
 TASKS: dict[str, _Entry] = {
-    "quadrotor": _Entry(_quadrotor, "salrl/Quadrotor1D-v0"),
-    "corridor": _Entry(_corridor, "salrl/Corridor-v0"),
+    "quadrotor": _Entry(_quadrotor, resolve_env_id("quadrotor")),  # salrl's own ids: from the registration table
+    "corridor": _Entry(_corridor, resolve_env_id("corridor")),
     "frozenlake": _Entry(_frozenlake, "FrozenLake8x8-v1"),
     "cliffwalking": _Entry(_cliffwalking, "CliffWalking-v1"),
     "taxi": _Entry(_taxi, "Taxi-v4"),
