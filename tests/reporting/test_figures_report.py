@@ -85,6 +85,50 @@ def test_a_helper_process_draws_the_same_bytes(run_dir, tmp_path):
         assert path.read_bytes() == (run_dir / "figures" / path.name).read_bytes(), path.name
 
 
+def test_figures_are_drawn_again_only_when_what_they_are_drawn_from_changes(run_dir, tmp_path, monkeypatch):
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    from salrl.reporting import figures  # noqa: PLC0415
+
+    for name in ("results.parquet", "manifest.json", "traces.npz"):
+        shutil.copy(run_dir / name, tmp_path / name)
+    drawn: list[list[str]] = []
+    original = figures._draw_figures
+
+    def counting(out_dir, root, selected):
+        drawn.append([stem for _, stem in selected])
+        return original(out_dir, root, selected)
+
+    monkeypatch.setattr(figures, "_draw_figures", counting)
+
+    def draw(seed: int = 1) -> list[Path]:
+        return write_figures(tmp_path, np.random.default_rng(seed), only=["fig5b"])
+
+    first = draw()
+    reference = {p.name: p.read_bytes() for p in first}
+    assert draw() == first and len(drawn) == 1  # unchanged inputs: nothing drawn
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    manifest["timings"] = {"total_seconds": 123.0}  # what every run rewrites and no figure reads
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    assert draw() == first and len(drawn) == 1
+    png = tmp_path / "figures" / "fig5b.png"
+    png.write_bytes(b"edited by hand")
+    draw()
+    assert len(drawn) == 2 and png.read_bytes() == reference["fig5b.png"]  # drawn again, to the same bytes
+    draw(seed=2)  # another reporting seed: other bootstrap bands
+    assert len(drawn) == 3
+    table = pq.read_table(tmp_path / "results.parquet")
+    perf = table.column("performance").to_numpy().copy()
+    perf[0] += 1.0
+    pq.write_table(table.set_column(table.column_names.index("performance"), "performance", [perf]),
+                   tmp_path / "results.parquet")  # fmt: skip
+    draw(seed=2)
+    assert len(drawn) == 4
+    (tmp_path / "figures" / figures.DRAWN_NAME).unlink()
+    draw(seed=2)
+    assert len(drawn) == 5 and drawn[-1] == ["fig5b"]
+
+
 def test_missing_traces_warn_but_still_write_the_figure(run_dir, tmp_path):
     for name in ("results.parquet", "manifest.json"):
         shutil.copy(run_dir / name, tmp_path / name)

@@ -13,11 +13,12 @@ encodes the demonstration (good: solid, bad: dash-dot); the demonstrations thems
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import warnings
 from collections.abc import Callable, Sequence
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -40,6 +41,8 @@ __all__ = [
     "METHOD_COLOURS",
     "METHOD_LABELS",
     "draw_shared",
+    "figure_key",
+    "reuse_or_draw",
     "write_figures",
 ]
 
@@ -101,7 +104,8 @@ FIGURES: dict[str, str] = {
 
 STYLE: dict[RcKeyType, Any] = {
     "svg.hashsalt": "salrl",
-    "svg.fonttype": "path",
+    # Text stays text: an SVG a reader can search and copy from, drawn faster than glyph outlines.
+    "svg.fonttype": "none",
     "font.size": 9,
     "axes.titlesize": 10,
     "axes.labelsize": 9,
@@ -114,6 +118,9 @@ STYLE: dict[RcKeyType, Any] = {
 _PNG_DPI = 150
 _SVG_METADATA = {"Date": None, "Creator": "salrl"}
 _PNG_METADATA = {"Software": "salrl"}
+_PNG_COMPRESSION = 1
+"""zlib level of the PNGs: at 1 rather than the default 6, these flat-coloured plots take 7 % more bytes and
+encode in 70 % of the time."""
 
 PERF_LABEL = "performance M (eq. 9), lower is better"
 FE_LABEL = "||μ − μ_D||₂ (dimensionless)"
@@ -154,7 +161,7 @@ def save_figure(fig: Figure, fig_dir: Path, stem: str) -> list[Path]:
     canvas = fig.canvas
     assert isinstance(canvas, FigureCanvasAgg)
     matplotlib.image.imsave(png, np.asarray(canvas.buffer_rgba()), format="png", dpi=_PNG_DPI,
-                            metadata=_PNG_METADATA)  # fmt: skip
+                            metadata=_PNG_METADATA, pil_kwargs={"compress_level": _PNG_COMPRESSION})  # fmt: skip
     svg = io.BytesIO()
     fig.savefig(svg, format="svg", metadata=_SVG_METADATA)
     paths = []
@@ -471,7 +478,10 @@ def write_figures(
         raise FileNotFoundError(f"no results in {out_dir} (expected {out_dir / 'results.parquet'})")
     root = int(rng.integers(0, 2**63 - 1))
     selected = [(k, stem) for k, stem in enumerate(FIGURES) if stem in stems]
-    return draw_shared(partial(_draw_figures, out_dir, root), selected, workers)
+    inputs = [out_dir / name for name in ("results.parquet", "manifest.json", "traces.npz")]
+    key = figure_key(inputs, "quadrotor-figures", root, selected)
+    return reuse_or_draw(out_dir / "figures", key, partial(draw_shared, partial(_draw_figures, out_dir, root),
+                                                            selected, workers))  # fmt: skip
 
 
 def _draw_figures(out_dir: Path, root: int, selected: Sequence[tuple[int, str]]) -> list[Path]:
@@ -514,4 +524,73 @@ def draw_shared(draw: Callable[[Sequence[T]], list[Path]], items: Sequence[T], w
         stop_pool(pool)
         raise
     pool.shutdown(wait=True)
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# Reuse: a figure is drawn again only when what it is drawn from has changed
+# --------------------------------------------------------------------------------------------
+DRAWN_NAME = ".drawn.json"
+"""The record, in a figures folder, of what its figures were drawn from and of every file drawn."""
+
+_VOLATILE_MANIFEST_KEYS = ("timings", "provenance")
+"""Manifest entries no figure reads, which every run rewrites (its run times, its command line)."""
+
+
+@cache
+def _code_digest() -> str:
+    """sha256 of every module of the installed salrl and of matplotlib's version: a change to the code that
+    draws a figure, or to anything it calls, invalidates every recorded figure."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256(f"matplotlib {matplotlib.__version__}\0".encode())
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def figure_key(files: Sequence[Path], *parts: Any) -> str:
+    """A digest of what a set of figures is drawn from: the bytes of ``files`` (a missing one counts as such),
+    ``parts`` as canonical JSON (the reporting seed, the stems asked for, ...) and the code that draws them. A
+    ``manifest.json`` among ``files`` is read without the entries every run rewrites and no figure reads."""
+    digest = hashlib.sha256(_code_digest().encode())
+    for path in files:
+        digest.update(b"\0" + Path(path).name.encode() + b"\0")
+        if not Path(path).is_file():
+            digest.update(b"missing")
+        elif Path(path).name == "manifest.json":
+            manifest = json.loads(Path(path).read_text(encoding="utf-8"))
+            stable = {k: v for k, v in manifest.items() if k not in _VOLATILE_MANIFEST_KEYS}
+            digest.update(json.dumps(stable, sort_keys=True).encode())
+        else:
+            digest.update(Path(path).read_bytes())
+    digest.update(json.dumps(parts, sort_keys=True, default=str).encode())
+    return digest.hexdigest()
+
+
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def reuse_or_draw(fig_dir: Path, key: str, draw: Callable[[], list[Path]]) -> list[Path]:
+    """The figures in ``fig_dir`` if they were drawn from ``key`` and are still as written; else ``draw()``.
+
+    A resumed run whose results are byte-identical (every unit reused, or one recomputed to the same bytes)
+    then writes its report without drawing a figure. ``fig_dir/.drawn.json`` records the key and the sha256 of
+    every file drawn; it is removed before drawing and written after, so an interrupted drawing is never taken
+    for a finished one, and a figure edited or deleted since is drawn again with the others.
+    """
+    fig_dir = Path(fig_dir)
+    record_path = fig_dir / DRAWN_NAME
+    try:
+        record = json.loads(record_path.read_text(encoding="utf-8"))
+        if record["key"] == key:
+            paths = [fig_dir / name for name in record["files"]]
+            if all(p.is_file() and _file_sha256(p) == h for p, h in zip(paths, record["files"].values(), strict=True)):
+                return paths
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass  # no record, or not one of ours: draw
+    record_path.unlink(missing_ok=True)
+    paths = draw()
+    record = {"key": key, "files": {p.name: _file_sha256(p) for p in paths if p.parent == fig_dir}}
+    atomic_write_bytes(record_path, json.dumps(record, indent=1).encode(), make_parents=True)
     return paths

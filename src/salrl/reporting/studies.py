@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -23,7 +24,7 @@ from salrl.reporting.claims import Claim, evaluate_claims, normalise_claim
 from salrl.reporting.continuous import report_continuous
 from salrl.reporting.corridor_claims import corridor_claims
 from salrl.reporting.corridor_figures import CORRIDOR_FIGURES, write_corridor_figures
-from salrl.reporting.figures import FIGURES, write_figures
+from salrl.reporting.figures import FIGURES, figure_key, reuse_or_draw, write_figures
 from salrl.reporting.robustness import report_robustness
 
 __all__ = ["REPORTERS", "StudyReport", "report_corridor", "report_order", "report_quadrotor"]
@@ -88,7 +89,10 @@ def report_corridor(study_dir: Path, rng: np.random.Generator, *, workers: int =
     result = CorridorStudyResult.load(study_dir / "study.npz", pq.read_table(study_dir / "results.parquet"))
     claims_rng, figures_rng = rng.spawn(2)
     claims = corridor_claims(result, claims_rng)
-    figures = write_corridor_figures(result, study_dir / "figures", figures_rng)
+    key = figure_key([study_dir / "study.npz", study_dir / "results.parquet"], "corridor-figures",
+                     figures_rng.bit_generator.state)  # fmt: skip
+    figures = reuse_or_draw(study_dir / "figures", key,
+                            partial(write_corridor_figures, result, study_dir / "figures", figures_rng))  # fmt: skip
     manifest = _manifest(study_dir)
     return StudyReport(
         "corridor", STUDIES["corridor"].title, claims, figures, dict(CORRIDOR_FIGURES), manifest=manifest
