@@ -22,7 +22,7 @@ training trajectories plus one trajectory per initial state; every trajectory th
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal
+from typing import Any, Literal
 
 from salrl.al.apprenticeship import ALConfig, run_apprenticeship
 from salrl.al.history import ApprenticeshipResult
@@ -170,11 +170,7 @@ def run_q_learning(
 ) -> MethodResult:
     """Q-learning (eq. 8) on the environment's own reward, ignoring the demonstration: ``budget.iterations``
     phases of ``train_trajectories + |𝒮_0|`` trajectories, as many as one AL/SAL iteration (Section V.C)."""
-    _check_budget(budget)
-    phases = BaselineConfig(budget.iterations, budget.train_trajectories + len(task.engine.initial_states))
-    result = run_q_learning_baseline(task.engine, task.features, rng, phases, qlearning=config)
-    curve = [CurvePoint(h.trajectories, h.performance, h.crossings, h.crossing_fraction) for h in result.history]
-    return MethodResult("q-learning", Q_INFORMATION, result.policy, curve, {"q": result.q})
+    return _q_learning(task, rng, budget, config, "q-learning", Q_INFORMATION)
 
 
 def run_q_learning_measure(
@@ -188,12 +184,26 @@ def run_q_learning_measure(
     <salrl.rl.engine.RolloutEngine.measure_reward>`: the tracking error of eq. 10 on the quadrotor, the
     environment's reward where the measure is the return), ignoring the demonstration, in the phases of
     :func:`run_q_learning`, with eq. 8's step size restarted every phase (the ``rl-tracking`` baseline)."""
+    return _q_learning(task, rng, budget, config, "q-learning-measure", Q_MEASURE_INFORMATION,
+                       restart_step_size=True, reward=task.measure.name)  # fmt: skip
+
+
+def _q_learning(
+    task: Task,
+    rng: SeedLike,
+    budget: Budget,
+    config: QLearningConfig | None,
+    method: str,
+    information: frozenset[str],
+    **baseline: Any,
+) -> MethodResult:
+    """The sample-matched Q-learning baseline (:func:`~salrl.rl.baseline.run_q_learning_baseline`) as a method:
+    ``budget.iterations`` phases of one AL/SAL iteration's trajectories, ``baseline`` the rest of its settings."""
     _check_budget(budget)
-    phases = BaselineConfig(budget.iterations, budget.train_trajectories + len(task.engine.initial_states),
-                            restart_step_size=True, reward=task.measure.name)  # fmt: skip
+    phases = BaselineConfig(budget.iterations, budget.train_trajectories + len(task.engine.initial_states), **baseline)
     result = run_q_learning_baseline(task.engine, task.features, rng, phases, qlearning=config)
     curve = [CurvePoint(h.trajectories, h.performance, h.crossings, h.crossing_fraction) for h in result.history]
-    return MethodResult("q-learning-measure", Q_MEASURE_INFORMATION, result.policy, curve, {"q": result.q})
+    return MethodResult(method, information, result.policy, curve, {"q": result.q})
 
 
 def run_optimum(
