@@ -275,6 +275,19 @@ CASES: list[Case] = [
         _study_file("res/quadrotor", "notes.txt", "mine"),
     ),  # fmt: skip
     Case("out-flat-layout", [*R, "--out", "res"], ("flat layout",), _study_file("res", "run-config.json", "{}")),
+    # a user's file that merely bears a name salrl writes: the index alone, a study folder without run-config.json
+    Case(
+        "out-user-report",
+        [*R, "--out", "notes"],
+        ("not a salrl results folder",),
+        _study_file("notes", "report.md", "# my notes\n"),
+    ),
+    Case(
+        "out-study-user-report",
+        [*RQ, "--out", "res"],
+        ("not a salrl run folder",),
+        _study_file("res/quadrotor", "report.md", "# my notes\n"),
+    ),
     Case("out-symlink-loop", [*R, "--out", "loop"], ("symbolic links",), _loop("loop")),
     Case(
         "out-broken-link",

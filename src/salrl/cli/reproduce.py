@@ -64,6 +64,9 @@ def check_results_folder(out: Path, studies: tuple[str, ...] = ()) -> None:
     known = set(STUDIES) | INDEX_NAMES | RUN_FOLDER_NAMES
     foreign = sorted(p.name for p in out.iterdir() if p.name not in known and not is_atomic_temporary(p.name))
     misplaced = sorted(name for name in STUDIES if (out / name).exists() and not (out / name).is_dir())
+    if not any((out / name).is_dir() for name in STUDIES):
+        # The index is written after a study's folder, never alone: without one it is the user's.
+        foreign += sorted(p.name for p in out.iterdir() if p.name in INDEX_NAMES)
     if foreign or misplaced:
         names = foreign + misplaced
         shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")

@@ -27,7 +27,8 @@ Guarantees:
   ``out_dir`` as it found it (its ``run-config.json`` and empty ``units/`` are removed again).
 * **One run per folder.** ``out_dir`` is locked (:class:`~salrl.utils.FolderLock`) for the whole
   call; a second run is refused with :class:`~salrl.utils.FolderLockedError`, naming the holder.
-  A non-empty folder that is not a salrl run folder is refused (:class:`OutputFolderError`), with
+  A non-empty folder that is not a salrl run folder (no ``run-config.json``, and anything but the
+  lock, ``units/`` and interrupted temporaries) is refused (:class:`OutputFolderError`), with
   or without ``force``; ``force`` empties a run folder before anything is computed, so nothing of
   the previous run can be mistaken for the new one's.
 * **Validated resume.** Every finished unit is checked before it is skipped: its ``.parquet``
@@ -113,7 +114,8 @@ RUN_FOLDER_NAMES = frozenset(
      "figures", "claims.json", "report.md", "report.html", "advantage.json", "summary.json", "leaderboard.json",
      "leaderboard.csv", "leaderboard.md", "probability_of_improvement.csv", "verdicts.parquet"}
 )  # fmt: skip
-"""What a salrl study folder holds; a folder holding anything else and no run-config.json is not a salrl run."""
+"""What a salrl study folder may hold (``salrl reproduce`` recognises the old flat layout by these names); a
+folder without run-config.json may hold only the lock, ``units/`` and temporaries (:func:`_check_run_folder`)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -383,9 +385,11 @@ def _check_run_folder(out_dir: Path) -> None:
     """Refuse a non-empty folder that is not a salrl run folder (whatever ``force`` says: it is someone's data)."""
     if not out_dir.is_dir() or (out_dir / RUN_CONFIG_NAME).is_file():
         return
-    foreign = sorted(
-        p.name for p in out_dir.iterdir() if p.name not in RUN_FOLDER_NAMES and not is_atomic_temporary(p.name)
-    )
+    # A run writes run-config.json before anything else and --force removes it last, so a folder without it holds
+    # nothing of a run's but its lock, the temporaries of an interrupted write and units/ (refused later with its
+    # own message): a report.md or figures/ there is the user's, however salrl-like its name.
+    allowed = {FolderLock.NAME, UNITS_DIRNAME}
+    foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in allowed and not is_atomic_temporary(p.name))
     if foreign:
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
         raise OutputFolderError(
@@ -397,7 +401,8 @@ def _check_run_folder(out_dir: Path) -> None:
 
 def _clear_run_folder(out_dir: Path) -> None:
     """``force``: remove everything the previous run left in its folder (but the lock), before anything runs."""
-    for entry in out_dir.iterdir():
+    # run-config.json goes last: a clearing cut short leaves a folder that is still recognisably a run's.
+    for entry in sorted(out_dir.iterdir(), key=lambda p: p.name == RUN_CONFIG_NAME):
         if entry.name == FolderLock.NAME:
             continue
         if entry.is_dir() and not entry.is_symlink():
