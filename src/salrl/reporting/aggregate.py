@@ -24,8 +24,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.stats
 from numpy.typing import ArrayLike
+
+from salrl.reporting.stats import average_ranks, trimmed_mean
 
 __all__ = [
     "Interval",
@@ -122,7 +123,7 @@ def iqm(scores: ArrayLike | Scores, axis: int | None = None) -> float | np.ndarr
     ``axis=None``: ``scores`` are a method's scores, returns a float. ``axis=k``: ``scores`` are pooled
     values along axis ``k`` with any batch axes (e.g. bootstrap resamples), returns one IQM per batch entry.
     """
-    return _result(scipy.stats.trim_mean(_pooled(scores, axis), 0.25, axis=-1))
+    return _result(trimmed_mean(_pooled(scores, axis), 0.25, axis=-1))
 
 
 def mean_score(
@@ -262,7 +263,7 @@ def performance_profile(
 def _prob_greater(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """P(X > Y) + P(X = Y) / 2 along the last axis: the Mann-Whitney U of x over y divided by n * m."""
     n, m = x.shape[-1], y.shape[-1]
-    ranks = scipy.stats.rankdata(np.concatenate([x, y], axis=-1), axis=-1)  # average ranks count ties as 1/2
+    ranks = average_ranks(np.concatenate([x, y], axis=-1), axis=-1)  # average ranks count ties as 1/2
     return (ranks[..., :n].sum(axis=-1) - n * (n + 1) / 2.0) / (n * m)
 
 

@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import scipy.stats
 
 from salrl.reporting.stats import (
     Pivot,
@@ -30,6 +29,7 @@ from salrl.reporting.stats import (
     bootstrap_diff_ci,
     final_values,
     pivot,
+    spearman,
 )
 
 __all__ = [
@@ -600,7 +600,7 @@ def _spearman_rows(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     for k in range(x.shape[0]):
         ok = np.isfinite(x[k]) & np.isfinite(y[k])
         if ok.sum() >= 3 and np.ptp(x[k][ok]) > 0 and np.ptp(y[k][ok]) > 0:
-            out[k] = float(scipy.stats.spearmanr(x[k][ok], y[k][ok]).statistic)
+            out[k] = spearman(x[k][ok], y[k][ok])
     return out
 
 

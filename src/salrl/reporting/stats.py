@@ -23,16 +23,68 @@ import pyarrow.compute as pc
 
 __all__ = [
     "Pivot",
+    "average_ranks",
     "bootstrap_ci",
     "bootstrap_diff_ci",
     "final_values",
     "pivot",
     "seed_column",
+    "spearman",
+    "trimmed_mean",
     "values_at_samples",
 ]
 
 SEED_COLUMNS = ("seed", "seed_index")
 """Accepted names of the seed column, in order of preference (the runner's key column is ``seed_index``)."""
+
+
+def trimmed_mean(values: np.ndarray, proportion: float, axis: int = -1) -> np.ndarray:
+    """The mean along ``axis`` of what is left once ⌊proportion·n⌋ values are cut from each end (NaN if empty).
+
+    The same partition and mean as ``scipy.stats.trim_mean``, hence the same bits, without importing
+    ``scipy.stats`` (two seconds of every command's start-up on a small machine for two functions).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return np.asarray(np.nan)
+    n = values.shape[axis]
+    low = int(proportion * n)
+    high = n - low
+    if low > high:
+        raise ValueError(f"cannot cut {proportion!r} of the values from each end")
+    kept = [slice(None)] * values.ndim
+    kept[axis] = slice(low, high)
+    return np.mean(np.partition(values, (low, high - 1), axis)[tuple(kept)], axis=axis)
+
+
+def average_ranks(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Ranks 1..n along ``axis``, ties sharing the mean of their ranks, NaN for a slice holding a NaN: what
+    ``scipy.stats.rankdata`` gives (its ``average`` method; ranks are half-integers, so the same bits)."""
+    x = np.moveaxis(np.asarray(x, dtype=np.float64), axis, -1)
+    n = x.shape[-1]
+    order = np.argsort(x, axis=-1, kind="mergesort")
+    ordered = np.take_along_axis(x, order, axis=-1)
+    new = np.ones(x.shape, dtype=bool)  # where a run of equal values starts, in sorted order
+    new[..., 1:] = ordered[..., 1:] != ordered[..., :-1]
+    ends = np.ones(x.shape, dtype=bool)
+    ends[..., :-1] = new[..., 1:]
+    position = np.broadcast_to(np.arange(n), x.shape)
+    first = np.maximum.accumulate(np.where(new, position, 0), axis=-1)
+    last = np.minimum.accumulate(np.where(ends, position, n)[..., ::-1], axis=-1)[..., ::-1]
+    ranks = np.empty(x.shape)
+    np.put_along_axis(ranks, order, 0.5 * (first + last) + 1.0, axis=-1)
+    ranks[np.isnan(x).any(axis=-1)] = np.nan
+    return np.moveaxis(ranks, -1, axis)
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's ρ of two equal-length 1-d samples: Pearson's r of their average ranks, computed as
+    ``scipy.stats.spearmanr`` computes it (``np.corrcoef`` of the stacked ranks), hence the same bits."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"spearman needs two 1-d samples of one length, got shapes {x.shape} and {y.shape}")
+    ranks = np.column_stack((average_ranks(x), average_ranks(y)))
+    return float(np.corrcoef(ranks, rowvar=False)[1, 0])
 
 
 def _resample_means(values: np.ndarray, rng: np.random.Generator, n_resamples: int) -> np.ndarray:
