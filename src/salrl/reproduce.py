@@ -18,15 +18,16 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from salrl.experiments.studies import STUDIES, THESIS_STUDIES
-from salrl.reporting.report import write_index, write_study_report
-from salrl.reporting.studies import REPORTERS, StudyReport, report_order
 from salrl.seeding import check_seed, derive_seed
 from salrl.settings import Config, apply_overrides
+
+if TYPE_CHECKING:
+    from salrl.reporting.studies import StudyReport
 
 __all__ = ["CHOICES", "ReproduceOptions", "ReproduceSummary", "reproduce", "resolve_configs", "split_sets"]
 
@@ -154,6 +155,11 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
         study.run(configs[name], options.out / name, seeds, options.base_seed, **runner)
         summary.seconds[name] = time.perf_counter() - started
     started = time.perf_counter()
+    # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
+    # command never pays for them, and the report's time includes them.
+    from salrl.reporting.report import write_index, write_study_report  # noqa: PLC0415
+    from salrl.reporting.studies import REPORTERS, report_order  # noqa: PLC0415
+
     for name in report_order(options.studies):
         rng = np.random.default_rng(derive_seed(options.base_seed, "report", name))
         report = REPORTERS[name](options.out / name, rng, workers=options.workers)
@@ -166,6 +172,8 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
 
 def _present_reports(out: Path, fresh: list[StudyReport]) -> list[StudyReport]:
     """The reports of this run and of every other study already reported in ``out`` (the index links them all)."""
+    from salrl.reporting.studies import StudyReport  # noqa: PLC0415
+
     by_name = {r.study: r for r in fresh}
     for name in STUDIES:
         if name not in by_name and (out / name / "claims.json").is_file():

@@ -41,7 +41,6 @@ from typing import Literal
 
 import gymnasium as gym
 import numpy as np
-from scipy.optimize import linprog
 
 from salrl.settings import Config
 
@@ -189,6 +188,8 @@ def solve_lp_irl(
     b_ub = np.zeros(A_ub.shape[0])
     c = np.concatenate([np.zeros(n), -np.ones(n), l1_penalty * np.ones(n)])
     bounds = [(-r_max, r_max)] * n + [(None, None)] * n + [(0.0, None)] * n
+    from scipy.optimize import linprog  # noqa: PLC0415  (only when solving: CLI start-up)
+
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
     if res.status != 0:
         raise RuntimeError(f"LP IRL: linprog failed: {res.message}")

@@ -46,9 +46,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse
 
 from salrl.al.loop import check_demonstration
 from salrl.data.trajectories import TrajectoryDataset
@@ -58,6 +58,9 @@ from salrl.methods.mce_irl import hold
 from salrl.rl.policies import Policy, greedy_actions
 from salrl.seeding import SeedLike, streams
 from salrl.settings import Config
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 __all__ = ["INFORMATION", "IQLConfig", "IQLValues", "expectile", "iql_values", "run_iql"]
 
@@ -143,6 +146,8 @@ def _empirical(
     mean_reward = np.divide(reward_sum, counts, out=np.zeros_like(counts), where=counts > 0)
     live = ~done
     per_step = 1.0 / counts[pair[live]]  # each target counts 1/n(s, a) in eq. 6's mean
+    import scipy.sparse  # noqa: PLC0415  (only when solving: CLI start-up)
+
     successor = scipy.sparse.csr_matrix(
         (per_step, (pair[live], steps.next_states[live])), shape=(n_states * n_actions, n_states)
     )  # duplicate entries are summed

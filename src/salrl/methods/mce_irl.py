@@ -54,7 +54,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.sparse
 
 from salrl.al.loop import check_demonstration, check_features, demonstration_mu
 from salrl.data.trajectories import TrajectoryDataset
@@ -147,6 +146,8 @@ class SoftSolution:
 
 def _continuation_csr(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """P_c as a sparse (S·A, S) matrix in CSR arrays: row s·A + a holds P(s' | s, a) for non-terminal s'."""
+    import scipy.sparse  # noqa: PLC0415  (only when solving: CLI start-up)
+
     matrix = scipy.sparse.csr_matrix(mdp.continuation().reshape(mdp.n_states * mdp.n_actions, mdp.n_states))
     return matrix.indptr.astype(np.int64), matrix.indices.astype(np.int64), matrix.data.astype(np.float64)
 

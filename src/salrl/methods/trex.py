@@ -40,8 +40,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.special import expit
 
 from salrl.al.loop import check_demonstration, check_features
 from salrl.data.trajectories import TrajectoryDataset
@@ -243,6 +241,8 @@ def _loss_and_gradient(theta: np.ndarray, phi: np.ndarray, pairs: np.ndarray, l2
     predicted = phi @ theta
     margin = predicted[pairs[:, 1]] - predicted[pairs[:, 0]]  # better − worse
     loss = float(np.mean(np.logaddexp(0.0, -margin))) + 0.5 * l2 * float(theta @ theta)
+    from scipy.special import expit  # noqa: PLC0415  (scipy's submodules only when fitting: CLI start-up)
+
     weight = expit(-margin) / pairs.shape[0]  # −∂loss/∂margin per pair
     per_trajectory = np.bincount(pairs[:, 0], weight, phi.shape[0]) - np.bincount(pairs[:, 1], weight, phi.shape[0])
     return loss, phi.T @ per_trajectory + l2 * theta
@@ -301,6 +301,8 @@ def fit_preferences(
     if train_pairs.shape[0] == 0:
         raise ValueError("no two trajectories to learn from are ranked differently: nothing to learn a reward from")
     holdout_pairs = ranked_pairs(key, holdout, n_pairs, rng)
+    from scipy.optimize import minimize  # noqa: PLC0415  (only when fitting: CLI start-up)
+
     result = minimize(
         _loss_and_gradient,
         np.zeros(phi.shape[1]),
