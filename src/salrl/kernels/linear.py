@@ -17,8 +17,9 @@ The ε test, the random action, the greedy tie draw and the step size are the ta
 cell) every quantity is the tabular kernel's to the bit (CLARIFICATIONS 23).
 
 :func:`execute` runs a policy given by :class:`ExecPolicy`: a table over the cells (the PD on bin centres, π_0), the
-weighted vote of linear greedy policies (eq. 4 on function approximators; one member is a greedy policy), or the PD
-of eq. 7 on the continuous state.
+weighted vote of linear greedy policies (eq. 4 on function approximators; one member is a greedy policy), the PD
+of eq. 7 on the continuous state, or the greedy action of a multilayer perceptron on (z, ż) (a Stable-Baselines3
+network, :mod:`salrl.interop.sb3`).
 """
 
 from __future__ import annotations
@@ -57,11 +58,13 @@ __all__ = [
     "LinearRollouts",
     "MODE_PD",
     "MODE_TABLE",
+    "MODE_MLP",
     "MODE_VOTE",
     "active_features",
     "execute",
     "feature_matrix",
     "learn",
+    "mlp_values",
     "observation_counts",
     "pack_rbf",
     "pack_tiles",
@@ -76,7 +79,9 @@ T_PER_TILING = 5  # offset_z, offset_v (in tile widths), tiles along z, tiles al
 # RBF: centres z0 + i·dz (n_cz of them), v0 + j·dv (n_cv), 1/σ_z, 1/σ_v.
 R_N_CZ, R_N_CV, R_Z0, R_DZ, R_V0, R_DV, R_INV_SZ, R_INV_SV = 3, 4, 5, 6, 7, 8, 9, 10
 
-MODE_TABLE, MODE_VOTE, MODE_PD = 0, 1, 2
+MODE_TABLE, MODE_VOTE, MODE_PD, MODE_MLP = 0, 1, 2, 3
+ACT_IDENTITY, ACT_RELU, ACT_TANH = 0, 1, 2
+"""An MLP layer's activation (MODE_MLP's ``mlp_layers[:, 2]``)."""
 
 
 def pack_tiles(
@@ -243,6 +248,11 @@ class ExecPolicy(NamedTuple):
     """MODE_VOTE: (J,) p_j of eq. 4."""
     pd: np.ndarray
     """MODE_PD: (k_P, k_D, z_target, threshold, tie_action) of eq. 7."""
+    mlp: np.ndarray
+    """MODE_MLP: every layer's weights W_l (out × in, row-major) then its biases b_l, layer after layer."""
+    mlp_layers: np.ndarray
+    """MODE_MLP: (L, 3) int64 rows (inputs, outputs, activation) of x ↦ act(W_l x + b_l); the first layer reads
+    (z, ż), the last has two outputs, the action values (DQN's Q, PPO's logits)."""
 
 
 class LinearRollouts(NamedTuple):
@@ -299,6 +309,43 @@ def _vote_action(policy, cell, idx, val, n, member_actions, rng):
         if weights[j] > 0.0:
             return member_actions[j]
     return 0
+
+
+@njit(cache=True, nogil=True)
+def _mlp_pair(weights, layers, z, v):
+    """The MLP's two outputs at (z, ż) (``ExecPolicy.mlp``, ``ExecPolicy.mlp_layers``)."""
+    width = 2
+    for layer in range(layers.shape[0]):
+        width = max(width, layers[layer, 1])
+    x = np.empty(width)
+    y = np.empty(width)
+    x[0] = z
+    x[1] = v
+    offset = 0
+    for layer in range(layers.shape[0]):
+        n_in, n_out, activation = layers[layer, 0], layers[layer, 1], layers[layer, 2]
+        for o in range(n_out):
+            total = weights[offset + n_in * n_out + o]
+            row = offset + o * n_in
+            for i in range(n_in):
+                total += weights[row + i] * x[i]
+            if activation == ACT_RELU:
+                total = max(total, 0.0)
+            elif activation == ACT_TANH:
+                total = math.tanh(total)
+            y[o] = total
+        offset += n_in * n_out + n_out
+        x, y = y, x
+    return x[0], x[1]
+
+
+@njit(cache=True, nogil=True)
+def mlp_values(weights, layers, observations):
+    """The MLP's two outputs at every state of ``observations`` ((n, 2) → (n, 2))."""
+    out = np.empty((observations.shape[0], 2))
+    for i in range(observations.shape[0]):
+        out[i, 0], out[i, 1] = _mlp_pair(weights, layers, observations[i, 0], observations[i, 1])
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -360,6 +407,9 @@ def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, st
                 a = policy_action(policy.cdf, policy.deterministic, s, rng)
             elif policy.mode == MODE_VOTE:
                 a = _vote_action(policy, s, idx, val, n, member_actions, rng)
+            elif policy.mode == MODE_MLP:
+                m0, m1 = _mlp_pair(policy.mlp, policy.mlp_layers, z, v)
+                a = _greedy(m0, m1, rng)
             else:
                 a = _pd_action(policy.pd, z, v)
             r_sa = 0.0
@@ -453,8 +503,9 @@ def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, st
 def no_policy() -> ExecPolicy:
     """The placeholder policy of a learning call."""
     return ExecPolicy(
-        MODE_TABLE, np.zeros((0, 2)), True, np.zeros((0, 0, 2)), np.zeros((0, 0, 2)), np.zeros(0), np.zeros(5)
-    )
+        MODE_TABLE, np.zeros((0, 2)), True, np.zeros((0, 0, 2)), np.zeros((0, 0, 2)), np.zeros(0), np.zeros(5),
+        np.zeros(0), np.zeros((0, 3), dtype=np.int64),
+    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True)

@@ -33,6 +33,7 @@ __all__ = [
     "DEFAULT_OFFSETS",
     "ContinuousTrajectories",
     "LinearPolicy",
+    "MLPPolicy",
     "RBFFeatures",
     "StateFeatures",
     "TileCoding",
@@ -324,19 +325,37 @@ class LinearPolicy:
         return out.astype(np.int64)
 
     def distilled(self, observations: np.ndarray, cells: np.ndarray, ridge: float = 1e-3) -> LinearPolicy:
-        """One greedy linear policy fitted to this vote (the issue's "distilled π̂"): θ̂ minimises
-        Σ_s ‖θ̂ᵀψ(s) − e_{π̂(s)}‖² + ridge·‖θ̂‖² over the given states, so executing it costs one member whatever
-        the number of policies voting."""
+        """One greedy linear policy fitted to this vote (the issue's "distilled π̂", :meth:`fitted` to its actions
+        at the given states), so executing it costs one member whatever the number of policies voting."""
         observations = np.asarray(observations, dtype=np.float64).reshape(-1, 2)
-        targets = np.eye(self.n_actions)[self.act(observations, cells)]
+        return LinearPolicy.fitted(self.act(observations, cells), observations, self.features, self.anchors, ridge)
+
+    @classmethod
+    def fitted(
+        cls,
+        actions: np.ndarray,
+        observations: np.ndarray,
+        features: StateFeatures,
+        anchors: np.ndarray,
+        ridge: float = 1e-3,
+    ) -> LinearPolicy:
+        """The greedy linear policy whose θ̂ minimises Σ_s ‖θ̂ᵀψ(s) − e_{a(s)}‖² + ridge·‖θ̂‖² over the given states
+        and target actions: any policy of the continuous state (a vote, an SB3 network) as one linear member."""
+        observations = np.asarray(observations, dtype=np.float64).reshape(-1, 2)
+        actions = np.asarray(actions, dtype=np.int64).reshape(-1)
+        if actions.shape[0] != observations.shape[0]:
+            raise ValueError(
+                f"need one target action per state: {actions.shape[0]} actions, {observations.shape[0]} states"
+            )
+        targets = np.eye(features.n_actions)[actions]
         from scipy import sparse  # noqa: PLC0415  (only distillation needs scipy)
         from scipy.sparse.linalg import spsolve  # noqa: PLC0415
 
         # Tiles overlap only locally, so the normal equations are sparse: a sparse solve, not a dense K³ one.
-        psi = sparse.csr_matrix(self.features.psi(observations[:, 0], observations[:, 1]))
+        psi = sparse.csr_matrix(features.psi(observations[:, 0], observations[:, 1]))
         gram = (psi.T @ psi + ridge * sparse.identity(psi.shape[1])).tocsc()
         theta = np.asarray(spsolve(gram, sparse.csc_matrix(psi.T @ targets)).toarray())
-        return LinearPolicy.greedy(theta, self.features, self.anchors)
+        return cls.greedy(theta, features, anchors)
 
     def exec_policy(self) -> kernel.ExecPolicy:
         base = kernel.no_policy()
@@ -358,6 +377,57 @@ class LinearPolicy:
             self.features,
             self.anchors,
         )
+
+
+class MLPPolicy:
+    """π(s) = argmax_a f(z, ż)[a] for a multilayer perceptron f on the raw state (a Stable-Baselines3 network read
+    by :func:`salrl.interop.sb3.mlp_policy`), executed in the compiled continuous engine (its ties drawn, as a
+    greedy policy's). ``layers`` are (W, b, activation) with W of shape (outputs, inputs), activation one of
+    ``identity``, ``relu``, ``tanh``; the first layer reads (z, ż), the last has one output per action."""
+
+    ACTIVATIONS = {"identity": kernel.ACT_IDENTITY, "relu": kernel.ACT_RELU, "tanh": kernel.ACT_TANH}
+
+    def __init__(self, layers: Sequence[tuple[np.ndarray, np.ndarray, str]], anchors: np.ndarray):
+        if not layers:
+            raise ValueError("an MLP policy needs at least one layer")
+        flat, rows, n_in = [], [], 2
+        for k, (w, b, activation) in enumerate(layers):
+            w, b = np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)
+            if w.ndim != 2 or w.shape[1] != n_in or b.shape != (w.shape[0],):
+                raise ValueError(f"layer {k}: weights {w.shape} and biases {b.shape} do not take {n_in} inputs")
+            if activation not in self.ACTIVATIONS:
+                raise ValueError(
+                    f"layer {k}: activation must be one of {', '.join(self.ACTIVATIONS)}, got {activation!r}"
+                )
+            if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise ValueError(f"layer {k}: weights or biases are not finite")
+            flat += [w.reshape(-1), b]
+            rows.append((n_in, w.shape[0], self.ACTIVATIONS[activation]))
+            n_in = w.shape[0]
+        if n_in != 2:
+            raise ValueError(f"the last layer must give one value per action (2), gives {n_in}")
+        self.weights = np.ascontiguousarray(np.concatenate(flat))
+        self.layers = np.array(rows, dtype=np.int64)
+        self.anchors = np.asarray(anchors, dtype=np.float64)
+        self.n_actions = 2
+        self.actions = self.act(self.anchors)
+        """The greedy action at each cell's anchor (ties to action 0): what a history records of the policy."""
+
+    def __repr__(self) -> str:
+        widths = "→".join(str(int(n)) for n in [2, *self.layers[:, 1]])
+        return f"MLPPolicy({widths})"
+
+    def values(self, observations: np.ndarray) -> np.ndarray:
+        """The network's outputs at each state: (n, 2)."""
+        obs = np.ascontiguousarray(np.asarray(observations, dtype=np.float64).reshape(-1, 2))
+        return kernel.mlp_values(self.weights, self.layers, obs)
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        """The greedy action at each state, ties to action 0 (the executed policy draws them)."""
+        return self.values(observations).argmax(axis=1).astype(np.int64)
+
+    def exec_policy(self) -> kernel.ExecPolicy:
+        return kernel.no_policy()._replace(mode=kernel.MODE_MLP, mlp=self.weights, mlp_layers=self.layers)
 
 
 @dataclass(frozen=True, eq=False)

@@ -238,7 +238,13 @@ class ContinuousQuadrotorEngine(RolloutEngine):
 
     def distill(self, policy: LinearPolicy, per_cell: int = 3, ridge: float = 1e-3) -> LinearPolicy:
         """π̂ distilled into one greedy linear policy, fitted on a ``per_cell`` × ``per_cell`` grid of states in
-        every cell (:meth:`~salrl.rl.continuous.LinearPolicy.distilled`)."""
+        every cell (:meth:`grid_states`, :meth:`~salrl.rl.continuous.LinearPolicy.distilled`)."""
+        obs, cells = self.grid_states(per_cell)
+        return policy.distilled(obs, cells, ridge)
+
+    def grid_states(self, per_cell: int = 3) -> tuple[np.ndarray, np.ndarray]:
+        """A ``per_cell`` × ``per_cell`` grid of states in every cell, at the centres of its sub-cells: the states
+        (n, 2) and their cells (n,), where a policy of the continuous state is read to be fitted."""
         if isinstance(per_cell, bool) or not isinstance(per_cell, int) or per_cell < 1:
             raise ValueError(f"per_cell must be a positive integer, got {per_cell!r}")
         c = self.config
@@ -248,7 +254,7 @@ class ContinuousQuadrotorEngine(RolloutEngine):
         zz, vv = np.meshgrid(z, v, indexing="ij")
         obs = np.stack([zz.reshape(-1), vv.reshape(-1)], axis=1)
         cells = np.array([qkernel.observe(self._params, a, b) for a, b in obs], dtype=np.int64)
-        return policy.distilled(obs, cells, ridge)
+        return obs, cells
 
     def handcrafted_reward(self) -> kernel.LinearReward:
         """The RL baseline's reward (Section V.C): −|Z_target − Z_{t+1}| on the next cell, ``crash_reward`` on leaving
