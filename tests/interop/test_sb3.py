@@ -78,3 +78,17 @@ def test_bad_settings_are_refused():
         SB3RL("dqn", total_timesteps=0)
     with pytest.raises(TypeError, match="make_env"):
         env_for(object())
+
+
+def test_the_example_runs():
+    import importlib.util  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "sb3_sal_continuous.py"
+    spec = importlib.util.spec_from_file_location("sb3_sal_continuous", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = module.main("dqn", iterations=1, timesteps=300)
+    sb3 = out["SB3 dqn"]
+    assert len(sb3["M (SAL, eq. 4)"]) == 2 and len(sb3["costs"]) == 1 and sb3["costs"][0].timesteps == 300
+    assert np.isfinite(sb3["M of the last network itself"]) and out["demonstration"] > 0
