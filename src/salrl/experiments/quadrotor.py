@@ -139,6 +139,7 @@ def _traces(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, un
         trace = time_trace(policy, config.trace_start_state, np.random.default_rng(base_seed), config.env)
         arrays[f"{label}__t_s"], arrays[f"{label}__z_m"] = trace.t_s, trace.z_m
         arrays[f"{label}__z_dot_m_s"] = trace.z_dot_m_s
+        arrays[f"{label}__left_range"] = trace.left_range  # the report's animation marks the crossings
     env = config.env
     half_z, half_v = env.z_bin_width_m / 2, env.v_bin_width_m_s / 2
     z_c = env.z_range_m[0] + (env.target_z_bin + 0.5) * env.z_bin_width_m

@@ -571,26 +571,28 @@ def _file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def reuse_or_draw(fig_dir: Path, key: str, draw: Callable[[], list[Path]]) -> list[Path]:
+def reuse_or_draw(fig_dir: Path, key: str, draw: Callable[[], list[Path]], record: str = DRAWN_NAME) -> list[Path]:
     """The figures in ``fig_dir`` if they were drawn from ``key`` and are still as written; else ``draw()``.
 
     A resumed run whose results are byte-identical (every unit reused, or one recomputed to the same bytes)
     then writes its report without drawing a figure. ``fig_dir/.drawn.json`` records the key and the sha256 of
     every file drawn; it is removed before drawing and written after, so an interrupted drawing is never taken
-    for a finished one, and a figure edited or deleted since is drawn again with the others.
+    for a finished one, and a figure edited or deleted since is drawn again with the others. Sets of figures
+    that share a folder keep one ``record`` each.
     """
     fig_dir = Path(fig_dir)
-    record_path = fig_dir / DRAWN_NAME
+    record_path = fig_dir / record
     try:
-        record = json.loads(record_path.read_text(encoding="utf-8"))
-        if record["key"] == key:
-            paths = [fig_dir / name for name in record["files"]]
-            if all(p.is_file() and _file_sha256(p) == h for p, h in zip(paths, record["files"].values(), strict=True)):
+        previous = json.loads(record_path.read_text(encoding="utf-8"))
+        if previous["key"] == key:
+            paths = [fig_dir / name for name in previous["files"]]
+            hashes = previous["files"].values()
+            if all(p.is_file() and _file_sha256(p) == h for p, h in zip(paths, hashes, strict=True)):
                 return paths
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass  # no record, or not one of ours: draw
     record_path.unlink(missing_ok=True)
     paths = draw()
-    record = {"key": key, "files": {p.name: _file_sha256(p) for p in paths if p.parent == fig_dir}}
-    atomic_write_bytes(record_path, json.dumps(record, indent=1).encode(), make_parents=True)
+    drawn = {"key": key, "files": {p.name: _file_sha256(p) for p in paths if p.parent == fig_dir}}
+    atomic_write_bytes(record_path, json.dumps(drawn, indent=1).encode(), make_parents=True)
     return paths

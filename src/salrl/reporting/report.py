@@ -215,7 +215,7 @@ def _markdown(
 
 
 def _data_uri(path: Path) -> str:
-    mime = {"png": "image/png", "svg": "image/svg+xml", "jpg": "image/jpeg", "jpeg": "image/jpeg"}
+    mime = {"png": "image/png", "svg": "image/svg+xml", "jpg": "image/jpeg", "jpeg": "image/jpeg", "gif": "image/gif"}
     kind = mime.get(path.suffix.lower().lstrip("."), "application/octet-stream")
     return f"data:{kind};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 

@@ -25,6 +25,7 @@ from salrl.reporting.continuous import report_continuous
 from salrl.reporting.corridor_claims import corridor_claims
 from salrl.reporting.corridor_figures import CORRIDOR_FIGURES, write_corridor_figures
 from salrl.reporting.figures import FIGURES, figure_key, reuse_or_draw, write_figures
+from salrl.reporting.flight import FLIGHT_CAPTION, FLIGHT_STEM, write_flight
 from salrl.reporting.robustness import report_robustness
 
 __all__ = ["REPORTERS", "StudyReport", "report_corridor", "report_order", "report_quadrotor"]
@@ -70,17 +71,20 @@ def report_quadrotor(study_dir: Path, rng: np.random.Generator, *, workers: int 
     results = pq.read_table(study_dir / "results.parquet")
     claims = evaluate_claims(results, manifest, claims_rng)
     figures = write_figures(study_dir, figures_rng, workers=workers)
+    flight_key = figure_key([study_dir / "traces.npz", study_dir / "manifest.json"], FLIGHT_STEM)
+    flight = reuse_or_draw(study_dir / "figures", flight_key, partial(write_flight, study_dir), ".drawn-flight.json")
     advantage_path = study_dir / "advantage.json"
     advantage = json.loads(advantage_path.read_text(encoding="utf-8")) if advantage_path.is_file() else None
-    sections = [
+    sections: list[dict[str, Any]] = [
         {"title": "What SAL's advantage is made of", "text": "\n\n".join(
             advantage_statements(results, manifest, advantage, claims)), "figures": []},
         {"title": "How fragile each verdict is", "text": "\n\n".join(robustness_statements(study_dir)),
          "figures": []},
+        {"title": "See the policies fly", "text": "Fig. 3's trajectories as an animation, 20 steps a second.",
+         "figures": flight},
     ]  # fmt: skip
-    return StudyReport(
-        "quadrotor", STUDIES["quadrotor"].title, claims, figures, dict(FIGURES), sections, manifest=manifest
-    )
+    captions = {**FIGURES, FLIGHT_STEM: FLIGHT_CAPTION}
+    return StudyReport("quadrotor", STUDIES["quadrotor"].title, claims, figures, captions, sections, manifest=manifest)
 
 
 def report_corridor(study_dir: Path, rng: np.random.Generator, *, workers: int = 1) -> StudyReport:
