@@ -275,6 +275,12 @@ CASES: list[Case] = [
         _study_file("res/quadrotor", "notes.txt", "mine"),
     ),  # fmt: skip
     Case("out-flat-layout", [*R, "--out", "res"], ("flat layout",), _study_file("res", "run-config.json", "{}")),
+    Case(
+        "out-flat-layout-with-index",
+        [*R, "--out", "res"],
+        ("flat layout",),
+        _many(_study_file("res", "run-config.json", "{}"), _study_file("res", "report.md", "# old report\n")),
+    ),
     # a user's file that merely bears a name salrl writes: the index alone, a study folder without run-config.json
     Case(
         "out-user-report",

@@ -36,3 +36,26 @@ def test_where_the_measure_is_the_return_it_learns_the_optimum(seed):
     optimum = run_optimum(task, None, seed, Budget(5, 500))
     np.testing.assert_array_equal(result.policy.actions, np.full(8, RIGHT))
     assert result.final.performance == optimum.final.performance == optimum.extras["bound"] == 7.0
+
+
+def test_it_does_not_apply_where_the_engine_has_no_step_reward_for_the_measure():
+    from salrl.experiments.benchmark import benchmark_units  # noqa: PLC0415
+    from salrl.experiments.benchmark_tasks import BenchmarkTask, Demonstrator  # noqa: PLC0415
+    from salrl.methods.base import Task  # noqa: PLC0415
+    from salrl.rl.measures import TrajectoryMeasure  # noqa: PLC0415
+    from salrl.rl.policies import Policy  # noqa: PLC0415
+
+    class Steps(TrajectoryMeasure):  # a user's own measure: no engine has a step reward for it
+        name = "steps"
+
+        def __call__(self, trajectories):
+            return trajectories.lengths.astype(float)
+
+    chain = position_chain()
+    mine = Task("mine", chain.engine, chain.features, Steps(), chain.mdp)
+    spec = METHODS["q-learning-measure"]
+    assert spec.applies_to(chain) and not spec.applies_to(mine)
+    bench = BenchmarkTask(mine, (Demonstrator("right", Policy.from_actions(np.full(8, RIGHT), 2)),), Budget(2, 5),
+                          Budget(1, 5), demo_trajectories=5)  # fmt: skip
+    units = benchmark_units([bench], ["q-learning", "q-learning-measure"], seeds=2)
+    assert {u.method for u in units} == {"q-learning"}  # not run, so no "failed" rows that would read as refusals

@@ -64,8 +64,10 @@ def check_results_folder(out: Path, studies: tuple[str, ...] = ()) -> None:
     known = set(STUDIES) | INDEX_NAMES | RUN_FOLDER_NAMES
     foreign = sorted(p.name for p in out.iterdir() if p.name not in known and not is_atomic_temporary(p.name))
     misplaced = sorted(name for name in STUDIES if (out / name).exists() and not (out / name).is_dir())
-    if not any((out / name).is_dir() for name in STUDIES):
-        # The index is written after a study's folder, never alone: without one it is the user's.
+    flat = any((out / name).exists() for name in ("run-config.json", "results.parquet", "units"))
+    if not flat and not any((out / name).is_dir() for name in STUDIES):
+        # The index is written after a study's folder, never alone: without one (and without the old flat
+        # layout, refused later with its own message) it is the user's.
         foreign += sorted(p.name for p in out.iterdir() if p.name in INDEX_NAMES)
     if foreign or misplaced:
         names = foreign + misplaced
@@ -266,16 +268,24 @@ def _discard_reports(out: Path, studies: tuple[str, ...]) -> None:
 
     for name in INDEX_NAMES:
         (out / name).unlink(missing_ok=True)
+
+    def remove(entry: Path) -> None:
+        if not entry.is_dir() or entry.is_symlink():
+            entry.unlink(missing_ok=True)
+            return
+        # A run folder inside a study (a robustness reading) loses its run-config.json last: cut short, it is
+        # still recognisably a run's, which its runner clears or resumes.
+        for inner in sorted(entry.iterdir(), key=lambda p: p.name == RUN_CONFIG_NAME):
+            remove(inner)
+        entry.rmdir()
+
     for folder in (out / name for name in studies):
         if not folder.is_dir() or folder.is_symlink():
             continue
         for entry in folder.iterdir():
             if entry.name in {FolderLock.NAME, RUN_CONFIG_NAME, UNITS_DIRNAME, "figures"}:
                 continue
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)
-            else:
-                entry.unlink(missing_ok=True)
+            remove(entry)
         if (folder / "figures").is_dir() and not (folder / "figures").is_symlink():
             shutil.rmtree(folder / "figures")
 

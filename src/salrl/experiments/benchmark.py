@@ -131,8 +131,8 @@ class BenchmarkConfig(Config):
 def benchmark_units(
     specs: Sequence[BenchmarkTask], methods: Sequence[str], seeds: int, config: BenchmarkConfig | None = None
 ) -> list[Unit]:
-    """One unit per (source method, task, demonstrator learnt from, seed); model-only methods only where a model
-    exists."""
+    """One unit per (source method, task, demonstrator learnt from, seed), for the methods that apply to the task
+    (:meth:`~salrl.methods.registry.MethodSpec.applies_to`: a model where one is needed, ...)."""
     sources = []
     for method in methods:
         source = get_method(method).source
@@ -141,7 +141,7 @@ def benchmark_units(
     units: list[Unit] = []
     for spec in specs:
         for source in sources:
-            if get_method(source).needs_model and spec.task.mdp is None:
+            if not get_method(source).applies_to(spec.task):
                 continue
             for name in (config or BenchmarkConfig()).chosen(spec):
                 units.extend(Unit(source, f"{spec.name}.{name}", s) for s in range(seeds))

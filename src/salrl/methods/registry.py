@@ -13,7 +13,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from salrl.methods import bc, dqfd, drex, iql, mce_irl, mwal, sil, trex
-from salrl.methods.base import INFORMATION, MethodFn
+from salrl.methods.base import INFORMATION, MethodFn, Task
 from salrl.methods.thesis import (
     run_al_max_margin,
     run_al_proj,
@@ -38,6 +38,9 @@ class MethodSpec:
     description: str
     needs_model: bool = False
     """The method cannot run without the task's exact model (it is skipped on tasks without one)."""
+    needs_measure_reward: bool = False
+    """The method learns the step reward matching the task's measure (skipped where the engine has none: a
+    user's own measure, :meth:`~salrl.rl.engine.RolloutEngine.measure_reward`)."""
     computed_by: str | None = None
     """The method whose run yields this one in ``extras["also"][id]`` (no recomputation)."""
 
@@ -45,6 +48,18 @@ class MethodSpec:
         unknown = set(self.information) - set(INFORMATION)
         if unknown:
             raise ValueError(f"method {self.id!r}: unknown information tags {sorted(unknown)}")
+
+    def applies_to(self, task: Task) -> bool:
+        """Whether the method can run on ``task`` at all: its model where it needs one, a step reward matching
+        the task's measure where it learns one. A method that does not apply is not run (no failed rows)."""
+        if self.needs_model and task.mdp is None:
+            return False
+        if self.needs_measure_reward:
+            try:
+                task.engine.measure_reward(task.measure.name)
+            except ValueError:
+                return False
+        return True
 
     @property
     def source(self) -> str:
@@ -79,7 +94,7 @@ _SPECS = (
                "Q-learning (eq. 8) on the environment's reward in sample-matched phases (Section V.C)"),
     MethodSpec("q-learning-measure", run_q_learning_measure, frozenset({"measure"}),
                "Q-learning (eq. 8) on the step reward whose return is −M_τ, its step size restarted every phase: "
-               "the fair baseline rl-tracking (CLARIFICATIONS 8)"),
+               "the fair baseline rl-tracking (CLARIFICATIONS 8)", needs_measure_reward=True),
     MethodSpec("mwal", mwal.run_mwal, mwal.INFORMATION,
                "Multiplicative Weights AL (Syed & Schapire 2007, Algorithm 1): beats the expert given feature signs"),
     MethodSpec("mce-irl", mce_irl.run_mce_irl, mce_irl.INFORMATION,
