@@ -20,6 +20,10 @@ task's Gymnasium environment with its reward replaced by the iteration's R (:cla
 are not in the AL/SAL history's ``trajectories`` column (which counts the engine's), and :attr:`SB3RL.costs`
 records, per call, the environment steps it was given, the episodes they made and the wall time.
 
+**SAL's buffer.** Algorithm 2 offers the buffer 𝒯_i = 𝒯_i^train ∪ 𝒯_i^eval. SB3's training episodes run in the
+Python environment and are not returned (``optimal_policy`` returns no batch), so with SB3 the buffer is offered
+π_i's evaluation trajectories only (one per start state), where Q-learning's training trajectories join them.
+
 **Determinism.** SB3 seeds from an int (CLARIFICATIONS 22): each call draws it from the learning stream it is
 given, records it in :attr:`SB3RL.costs`, and runs torch on one thread, so a run is reproducible on one
 machine (torch does not promise the same bits across machines or versions).
