@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from salrl.experiments.runner import warm_workers
 from salrl.experiments.studies import STUDIES, THESIS_STUDIES
 from salrl.seeding import check_seed, derive_seed
 from salrl.settings import Config, apply_overrides
@@ -148,12 +150,15 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
     summary = ReproduceSummary(out=options.out)
     runner = {"workers": options.workers, "backend": options.backend, "scheduler": options.scheduler,
               "force": options.force, "progress": options.progress}  # fmt: skip
-    for name in options.studies:
-        study = STUDIES[name]
-        seeds = options.seeds or (study.quick_seeds if options.quick else study.default_seeds)
-        started = time.perf_counter()
-        study.run(configs[name], options.out / name, seeds, options.base_seed, **runner)
-        summary.seconds[name] = time.perf_counter() - started
+    # One pool for every study (and every robustness reading): its workers import salrl and load the compiled
+    # kernels once, not once per study.
+    with warm_workers(options.workers) if options.backend == "local" else nullcontext():
+        for name in options.studies:
+            study = STUDIES[name]
+            seeds = options.seeds or (study.quick_seeds if options.quick else study.default_seeds)
+            started = time.perf_counter()
+            study.run(configs[name], options.out / name, seeds, options.base_seed, **runner)
+            summary.seconds[name] = time.perf_counter() - started
     started = time.perf_counter()
     # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
     # command never pays for them, and the report's time includes them.

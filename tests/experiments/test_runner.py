@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from salrl.experiments._testing import failing_unit, fake_unit, interrupting_unit
+from salrl.experiments._testing import failing_unit, fake_unit, interrupting_unit, pid_unit
 from salrl.experiments.runner import (
     ConfigMismatchError,
     OutputFolderError,
@@ -18,6 +18,7 @@ from salrl.experiments.runner import (
     _first_difference,
     load_unit_arrays,
     run_units,
+    warm_workers,
 )
 
 CONFIG = {"n_iterations": 5, "scale": 2.0, "sal": {"kappa": 0.5, "buffer": [1, 2]}}
@@ -117,6 +118,26 @@ def test_two_workers_equal_one_worker(tmp_path, reference):
     for unit in UNITS:
         for name, arr in load_unit_arrays(reference, unit).items():
             np.testing.assert_array_equal(load_unit_arrays(tmp_path, unit)[name], arr)
+
+
+@pytest.mark.slow
+def test_warm_workers_run_every_run_of_the_block_on_one_pool(tmp_path, reference):
+    def pids(out: Path) -> set[int]:
+        return {int(load_unit_arrays(out, u)["pid"]) for u in UNITS}
+
+    with warm_workers(2):
+        run(tmp_path / "a", unit_fn=pid_unit, workers=2)
+        with pytest.raises(UnitFailedError):
+            run(tmp_path / "b", unit_fn=failing_unit, workers=2)  # a unit's own error: the workers stay
+        run(tmp_path / "c", unit_fn=pid_unit, workers=2)
+        with pytest.raises(KeyboardInterrupt):
+            run(tmp_path / "d", unit_fn=interrupting_unit, workers=2)  # a Ctrl-C stops them ...
+        run(tmp_path / "e", unit_fn=pid_unit, workers=2)  # ... and the next run starts new ones
+    first = pids(tmp_path / "a") | pids(tmp_path / "c")
+    assert len(first) <= 2  # two fresh pools could have been four processes
+    assert not first & pids(tmp_path / "e")
+    for name in "ace":
+        assert (tmp_path / name / "results.parquet").read_bytes() == (reference / "results.parquet").read_bytes()
 
 
 def test_unit_order_does_not_matter(tmp_path, reference):

@@ -6,6 +6,7 @@ Dask workers) can import them by name.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -14,7 +15,7 @@ import pyarrow as pa
 
 from salrl.experiments.runner import Unit, UnitResult
 
-__all__ = ["FAIL_AT_SEED_INDEX", "failing_unit", "fake_unit", "interrupting_unit"]
+__all__ = ["FAIL_AT_SEED_INDEX", "failing_unit", "fake_unit", "interrupting_unit", "pid_unit"]
 
 FAIL_AT_SEED_INDEX = 2
 """``failing_unit`` and ``interrupting_unit`` raise on units with this seed index."""
@@ -51,3 +52,9 @@ def failing_unit(unit: Unit, config: Mapping[str, Any], seed_sequence: np.random
     if unit.seed_index == FAIL_AT_SEED_INDEX:
         raise ValueError("boom")
     return fake_unit(unit, config, seed_sequence)
+
+
+def pid_unit(unit: Unit, config: Mapping[str, Any], seed_sequence: np.random.SeedSequence) -> UnitResult:
+    """:func:`fake_unit`, with the id of the process that computed it in its arrays (``pid``)."""
+    result = fake_unit(unit, config, seed_sequence)
+    return UnitResult(rows=result.rows, arrays={**result.arrays, "pid": np.array(os.getpid())})

@@ -80,6 +80,7 @@ __all__ = [
     "canonical_json",
     "load_unit_arrays",
     "run_units",
+    "warm_workers",
 ]
 
 RUN_CONFIG_NAME = "run-config.json"
@@ -548,8 +549,53 @@ def _worker_init() -> None:
     warnings.simplefilter("ignore", PhysicsWarning)
 
 
+class _WarmPool:
+    """The pool of a :func:`warm_workers` block, started on first use."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool: Any = None
+
+    def get(self) -> Any:
+        if self.pool is None:
+            self.pool = spawn_pool(self.workers, initializer=_worker_init)
+        return self.pool
+
+    def stop(self) -> None:
+        if self.pool is not None:
+            stop_pool(self.pool)
+            self.pool = None
+
+
+_WARM: list[_WarmPool] = []
+
+
+@contextmanager
+def warm_workers(workers: int) -> Iterator[None]:
+    """Run every local-pool :func:`run_units` call inside the block on one pool of ``workers`` processes.
+
+    The pool starts on first use and stops at the block's end. Its workers keep their imports and their loaded
+    kernels from one run to the next, so that each run after the first does not pay them again
+    (``salrl reproduce`` runs its studies, and the robustness study its readings, in one block). Results do
+    not depend on which process computes a unit. A Ctrl-C or a dead worker stops the pool; a later run in the
+    block starts a new one.
+    """
+    warm = _WarmPool(int(workers))
+    _WARM.append(warm)
+    try:
+        yield
+    except BaseException:
+        warm.stop()
+        raise
+    finally:
+        _WARM.remove(warm)
+        if warm.pool is not None:
+            warm.pool.shutdown(wait=True)
+
+
 def _run_local_pool(jobs: list[Job], unit_fn: UnitFn, config: Mapping[str, Any], workers: int, on_done: OnDone) -> None:
-    pool = spawn_pool(min(workers, len(jobs)), initializer=_worker_init)
+    warm = _WARM[-1] if _WARM else None
+    pool = warm.get() if warm is not None else spawn_pool(min(workers, len(jobs)), initializer=_worker_init)
     futures: dict[Future, Unit] = {}
     failure: tuple[Unit, BaseException] | None = None
     try:
@@ -574,9 +620,13 @@ def _run_local_pool(jobs: list[Job], unit_fn: UnitFn, config: Mapping[str, Any],
                         other.cancel()
     except BaseException:
         # Ctrl-C or a dead worker: stop the workers now rather than leave them computing after we have gone.
-        stop_pool(pool)
+        if warm is not None:
+            warm.stop()
+        else:
+            stop_pool(pool)
         raise
-    pool.shutdown(wait=True)
+    if warm is None:
+        pool.shutdown(wait=True)
     if failure is not None:
         failed_unit, error = failure
         raise UnitFailedError(f"unit {failed_unit.key} failed: {type(error).__name__}: {error}") from error
