@@ -36,7 +36,8 @@ __all__ = ["CHOICES", "ReproduceOptions", "ReproduceSummary", "reproduce", "reso
 CHOICES = (*STUDIES, "all", "everything")
 """What ``salrl reproduce`` accepts: one study, ``all`` (the thesis's studies) or ``everything``."""
 
-_FLAT_MARKERS = ("run-config.json", "results.parquet", "units")
+FLAT_LAYOUT_MARKERS = ("run-config.json", "results.parquet", "units")
+"""Names at the top of ``--out`` that mark the old flat layout (one study's files, no study folders)."""
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ def resolve_configs(options: ReproduceOptions) -> dict[str, Config]:
 
 def _check_layout(out: Path) -> None:
     """Refuse a results folder of the old flat layout (one study's files at the top)."""
-    found = [name for name in _FLAT_MARKERS if (out / name).exists()]
+    found = [name for name in FLAT_LAYOUT_MARKERS if (out / name).exists()]
     if found:
         raise ValueError(
             f"{out} holds results in the old flat layout ({', '.join(found)} at its top); each study now has its own "

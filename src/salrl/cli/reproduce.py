@@ -56,6 +56,7 @@ def check_results_folder(out: Path, studies: tuple[str, ...] = ()) -> None:
     with the command that rebuilds it."""
     from salrl.experiments.runner import RUN_FOLDER_NAMES  # noqa: PLC0415
     from salrl.experiments.studies import STUDIES  # noqa: PLC0415
+    from salrl.reproduce import FLAT_LAYOUT_MARKERS  # noqa: PLC0415
     from salrl.utils import is_atomic_temporary  # noqa: PLC0415
 
     check_out_path(out)
@@ -64,7 +65,7 @@ def check_results_folder(out: Path, studies: tuple[str, ...] = ()) -> None:
     known = set(STUDIES) | INDEX_NAMES | RUN_FOLDER_NAMES
     foreign = sorted(p.name for p in out.iterdir() if p.name not in known and not is_atomic_temporary(p.name))
     misplaced = sorted(name for name in STUDIES if (out / name).exists() and not (out / name).is_dir())
-    flat = any((out / name).exists() for name in ("run-config.json", "results.parquet", "units"))
+    flat = any((out / name).exists() for name in FLAT_LAYOUT_MARKERS)
     if not flat and not any((out / name).is_dir() for name in STUDIES):
         # The index is written after a study's folder, never alone: without one (and without the old flat
         # layout, refused later with its own message) it is the user's.
@@ -219,7 +220,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Reproduce Section VI (Figures 3-7), Chapter 4 (Figure 4.2) and Chapter 3 (Figures 3.4-3.8)."""
         from salrl.experiments.studies import STUDIES  # noqa: PLC0415
-        from salrl.reproduce import ReproduceOptions, reproduce  # noqa: PLC0415
+        from salrl.reproduce import FLAT_LAYOUT_MARKERS, ReproduceOptions, reproduce  # noqa: PLC0415
 
         if list_settings:
             for name, s in STUDIES.items():
@@ -246,7 +247,7 @@ def register(app: typer.Typer) -> None:
 
         def go() -> Any:
             with OutputFolder(out):
-                flat = any((out / name).exists() for name in ("run-config.json", "results.parquet", "units"))
+                flat = any((out / name).exists() for name in FLAT_LAYOUT_MARKERS)
                 if force and not flat:
                     _discard_reports(out, options.studies)
                 return reproduce(options)
@@ -263,21 +264,11 @@ def _discard_reports(out: Path, studies: tuple[str, ...]) -> None:
     ``figures/`` goes last, so that its absence means everything else derived is gone too."""
     import shutil  # noqa: PLC0415
 
-    from salrl.experiments.runner import RUN_CONFIG_NAME, UNITS_DIRNAME  # noqa: PLC0415
+    from salrl.experiments.runner import RUN_CONFIG_NAME, UNITS_DIRNAME, remove_run_folder  # noqa: PLC0415
     from salrl.utils import FolderLock  # noqa: PLC0415
 
     for name in INDEX_NAMES:
         (out / name).unlink(missing_ok=True)
-
-    def remove(entry: Path) -> None:
-        if not entry.is_dir() or entry.is_symlink():
-            entry.unlink(missing_ok=True)
-            return
-        # A run folder inside a study (a robustness reading) loses its run-config.json last: cut short, it is
-        # still recognisably a run's, which its runner clears or resumes.
-        for inner in sorted(entry.iterdir(), key=lambda p: p.name == RUN_CONFIG_NAME):
-            remove(inner)
-        entry.rmdir()
 
     for folder in (out / name for name in studies):
         if not folder.is_dir() or folder.is_symlink():
@@ -285,7 +276,12 @@ def _discard_reports(out: Path, studies: tuple[str, ...]) -> None:
         for entry in folder.iterdir():
             if entry.name in {FolderLock.NAME, RUN_CONFIG_NAME, UNITS_DIRNAME, "figures"}:
                 continue
-            remove(entry)
+            if entry.is_dir() and not entry.is_symlink() and (entry / RUN_CONFIG_NAME).is_file():
+                remove_run_folder(entry)  # a robustness reading: its run-config.json last
+            elif entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink(missing_ok=True)
         if (folder / "figures").is_dir() and not (folder / "figures").is_symlink():
             shutil.rmtree(folder / "figures")
 

@@ -79,6 +79,7 @@ __all__ = [
     "UnitResult",
     "canonical_json",
     "load_unit_arrays",
+    "remove_run_folder",
     "run_units",
     "warm_workers",
 ]
@@ -400,16 +401,23 @@ def _check_run_folder(out_dir: Path) -> None:
         )
 
 
-def _clear_run_folder(out_dir: Path) -> None:
+def _clear_run_folder(out_dir: Path, keep_lock: bool = True) -> None:
     """``force``: remove everything the previous run left in its folder (but the lock), before anything runs."""
     # run-config.json goes last: a clearing cut short leaves a folder that is still recognisably a run's.
     for entry in sorted(out_dir.iterdir(), key=lambda p: p.name == RUN_CONFIG_NAME):
-        if entry.name == FolderLock.NAME:
+        if keep_lock and entry.name == FolderLock.NAME:
             continue
         if entry.is_dir() and not entry.is_symlink():
             shutil.rmtree(entry)
         else:
             entry.unlink()
+
+
+def remove_run_folder(out_dir: Path) -> None:
+    """Remove a run folder that no run holds, its ``run-config.json`` last, so that a removal cut short leaves a
+    folder still recognisably a run's (which its runner clears or resumes), never one refused as foreign."""
+    _clear_run_folder(out_dir, keep_lock=False)
+    out_dir.rmdir()
 
 
 def _remove_temporaries(out_dir: Path) -> None:
