@@ -2,7 +2,11 @@
 baseline on the quadrotor, pinned bit for bit.
 
 A refactor of the loops must leave these unchanged; a change that deliberately alters a random stream
-re-pins them and says so in its commit. To re-pin, run ``python tests/test_golden_loops.py`` and paste
+re-pins them and says so in its commit. Nothing in these loops is known to depend on the CPU: eq. 8's table is
+the C library's ``pow`` (:func:`salrl.kernels.core.eq8_table`) and the projection's inner products are correctly
+rounded (:func:`salrl.utils.dot`). The values were re-pinned when those two were made so: numpy's vectorised power
+and the BLAS's dot products had made the last bits differ between machines (an AVX-512 and an AVX2 one).
+To re-pin, run ``python tests/test_golden_loops.py`` and paste
 its output over ``GOLDEN``.
 """
 
@@ -57,21 +61,21 @@ def fingerprints() -> dict[str, dict[str, object]]:
 
 GOLDEN: dict[str, dict[str, object]] = {
     "al": {
-        "w": "4beb5c42d9066526",
+        "w": "64088a10f0d82b4a",
         "policy": "488a6221700f3be9",
         "fused": "2a4477e71d12047d",
-        "mixture": [0.13839547246896464, 0.28187637911698643, 0.33383340006237566, 0.24589474835167324],
+        "mixture": [0.13839547246896475, 0.2818763791169864, 0.3338334000623758, 0.2458947483516732],
         "M": {"rl": 766.1038961038961, "proj": 702.070674095372, "pfp": 567.3463203463203},
     },
     "sal": {
-        "w": "7285f39c538063ac",
+        "w": "90f65bf919681598",
         "policy": "23e1da5267a75586",
         "fused": "23e1da5267a75586",
-        "mixture": [0.06019472620109259, 0.11338703631009486, 0.2711340009674444, 0.5552842365213682],
-        "M": {"rl": 465.987012987013, "proj": 569.6931435005316, "pfp": 456.5194805194805},
+        "mixture": [0.060194726201092535, 0.11338703631009475, 0.27113400096744456, 0.5552842365213682],
+        "M": {"rl": 465.987012987013, "proj": 569.6931435005315, "pfp": 456.5194805194805},
     },
     "rl": {
-        "q": "9e073c00790654c8",
+        "q": "0602030b88541e13",
         "policy": "dd04dcf21d5a27b2",
         "M": [995.1341991341991, 299.54112554112555, 229.4935064935065, 219.23809523809524],
     },

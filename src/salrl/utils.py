@@ -1,8 +1,10 @@
-"""Small shared helpers: atomic file writes and the lock of an output folder."""
+"""Small shared helpers: atomic file writes, the lock of an output folder, and machine-independent inner
+products."""
 
 from __future__ import annotations
 
 import errno
+import math
 import os
 import re
 import tempfile
@@ -18,8 +20,28 @@ __all__ = [
     "atomic_write",
     "atomic_write_bytes",
     "atomic_write_npz",
+    "dot",
     "is_atomic_temporary",
+    "norm",
 ]
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """aᵀb of two float vectors, correctly rounded (``math.fsum`` of the exact-per-element products).
+
+    numpy's ``a @ b`` and ``np.linalg.norm`` call the BLAS, whose kernel, and with it the order of the sum and
+    the last bit of the result, depends on the CPU (an AVX-512 machine sums in other lanes than an AVX2 one).
+    The projection's λ (eq. 3) and the stopping gap are computed with this instead, so that a run gives the
+    same bits on every machine; for the feature vectors of AL (hundreds to thousands of entries) it costs
+    microseconds per iteration.
+    """
+    return math.fsum(np.multiply(a, b, dtype=np.float64).ravel().tolist())
+
+
+def norm(a: np.ndarray) -> float:
+    """‖a‖₂ from :func:`dot` (machine-independent)."""
+    return math.sqrt(dot(a, a))
+
 
 _TEMPORARY = re.compile(r"\..+\.[A-Za-z0-9_]{6,}\.tmp")
 """The names :func:`atomic_write` gives its temporary files (``.NAME.XXXXXXXX.tmp``, mkstemp's random part)."""

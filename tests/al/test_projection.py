@@ -231,3 +231,23 @@ def test_zero_weight_policy_does_not_change_the_fused_policy():
 def test_fuse_policies_refuses_a_weight_count_mismatch():
     with pytest.raises(ValueError, match="one action table per weight"):
         fuse_policies(np.zeros((3, 4), dtype=int), np.array([0.5]), 2)
+
+
+# ---------------------------------------------------------------------------------------------- machine-independent λ
+def test_dot_is_correctly_rounded():
+    from salrl.utils import dot, norm  # noqa: PLC0415
+
+    # A plain or BLAS sum loses the 1 (1e16 + 1 rounds back to 1e16); the correctly rounded sum keeps it.
+    a = np.array([1e16, 1.0, -1e16])
+    assert dot(a, np.ones(3)) == 1.0
+    rng = np.random.default_rng(5)
+    x, y = rng.normal(size=462), rng.normal(size=462)
+    assert dot(x, y) == pytest.approx(float(x @ y), rel=1e-12)
+    assert norm(np.array([3.0, 4.0])) == 5.0
+
+
+def test_projection_coefficient_reads_the_correctly_rounded_products():
+    # μ_i − μ̄ = (1e16, 1, −1e16) and μ_D − μ̄ = (0, 1, 0): the numerator is exactly 1.
+    step = np.array([1e16, 1.0, -1e16])
+    kappa = projection_coefficient(step, np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    assert kappa == 1.0 / 2e32

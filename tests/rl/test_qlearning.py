@@ -59,8 +59,9 @@ def test_alpha_table_is_eq8_until_and_at_its_floor():
     # Every 11th step, and every step around the floor.
     t = np.union1d(np.arange(1, table.shape[0] + 1, 11), np.arange(FLOOR_T - 500, table.shape[0] + 1))
     expected = np.array([eq8(int(k)) for k in t])
-    # The table is numpy's vectorised pow, eq8 is libm's: they may differ in the last bits.
-    assert _ulps(table[t - 1], expected) <= 2.0
+    # The table is the C library's pow, as eq8 (Python's own): exactly, on every machine (numpy's vectorised
+    # pow, which it once was, differs in the last bits on AVX-512 machines).
+    np.testing.assert_array_equal(table[t - 1], expected)
     assert all(table[k - 1] == config.step_size(int(k)) for k in t[::97])
     # The table reaches the floor and holds it at its end: the loops use alpha_min past the end.
     assert table[FLOOR_T - 2] > 1e-4
@@ -79,8 +80,8 @@ def test_alpha_table_is_shared_and_read_only():
 
 def test_alpha_schedule_other_parameters():
     table = alpha_schedule(0.5, 0.9, 0.01)
-    expected = [max(0.01, 0.5 * 0.9**k) for k in range(table.shape[0])]
-    np.testing.assert_allclose(table, expected, rtol=1e-15)
+    expected = [max(0.01, 0.5 * 0.9 ** float(k)) for k in range(table.shape[0])]
+    np.testing.assert_array_equal(table, expected)
     # 0.5·0.9^37 ≈ 0.0101 is the last value above the floor.
     assert table[37] > 0.01 and table[38] == 0.01 and table[-1] == 0.01
 

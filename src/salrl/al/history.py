@@ -24,6 +24,7 @@ from salrl.data.formats import read_npz_header, write_npz
 from salrl.data.results import results_table
 from salrl.rl.evaluation import Evaluation
 from salrl.rl.policies import Policy
+from salrl.utils import norm
 
 __all__ = ["POLICY_KINDS", "ApprenticeshipResult", "IterationRecord", "PolicyReport"]
 
@@ -161,8 +162,8 @@ class ApprenticeshipResult:
             "iteration": record.iteration,
             "trajectories": record.trajectories,
             "performance": report.performance,
-            "fe_distance": float(np.linalg.norm(report.mu - self.demo_mu)),
-            "fe_distance_bar": float(np.linalg.norm(record.mu_bar - self.demo_mu)),
+            "fe_distance": norm(report.mu - self.demo_mu),
+            "fe_distance_bar": norm(record.mu_bar - self.demo_mu),
             "crossings": report.crossings,
             "crossing_fraction": report.crossing_fraction,
             "lambda_raw": record.lambda_raw,
@@ -242,4 +243,4 @@ def _scalar_report(report: PolicyReport) -> PolicyReport:
 
 def _step_distance(mu: np.ndarray, previous: IterationRecord | None) -> float:
     """‖μ_i − μ̄_(i−1)‖: how far the new policy lands from the previous projection (Chapter 4, Fig. 4.2)."""
-    return float("nan") if previous is None else float(np.linalg.norm(mu - previous.mu_bar))
+    return float("nan") if previous is None else norm(mu - previous.mu_bar)

@@ -25,6 +25,7 @@ import numpy as np
 
 from salrl.rl.continuous import LinearPolicy
 from salrl.rl.policies import ExecutablePolicy, Policy
+from salrl.utils import dot
 
 __all__ = [
     "ProjectionSequence",
@@ -47,10 +48,10 @@ def projection_coefficient(mu_i: np.ndarray, mu_bar_prev: np.ndarray, mu_target:
     Returns 0 when μ_i = μ̄_{i−1} (SEED-NOTES item 14).
     """
     step = np.asarray(mu_i, dtype=np.float64) - mu_bar_prev
-    denominator = float(step @ step)
+    denominator = dot(step, step)  # correctly rounded, so that κ_i is the same on every machine
     if denominator == 0.0:
         return 0.0
-    return float(step @ (np.asarray(mu_target, dtype=np.float64) - mu_bar_prev)) / denominator
+    return dot(step, np.asarray(mu_target, dtype=np.float64) - mu_bar_prev) / denominator
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,6 +19,8 @@ from typing import Literal
 
 import numpy as np
 
+from salrl.utils import norm
+
 __all__ = ["MaxMarginWeights", "ProjectionWeights", "WeightRule", "WeightStep", "weight_rule"]
 
 
@@ -55,7 +57,7 @@ class ProjectionWeights(WeightRule):
         return WeightStep(target_mu - mu_bar)
 
     def gap(self, target_mu: np.ndarray, mu_bar: np.ndarray, step: WeightStep) -> float:
-        return float(np.linalg.norm(target_mu - mu_bar))
+        return norm(target_mu - mu_bar)
 
 
 class MaxMarginWeights(WeightRule):

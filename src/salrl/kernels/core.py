@@ -41,6 +41,7 @@ from numba import njit
 __all__ = [
     "Schedule",
     "eq8_step_size",
+    "eq8_table",
     "explores",
     "greedy_action",
     "greedy_policy",
@@ -73,6 +74,20 @@ def uniform_int(u, n):
     the bias of the floor is below 1e-13.
     """
     return min(int(u * n), n - 1)
+
+
+@njit(cache=True, nogil=True)
+def eq8_table(alpha0, decay, alpha_min, n):
+    """max(α_min, α0·decay^k) for k = 0..n−1: eq. 8's α_t for t = 1..n, each power the C library's ``pow``.
+
+    The scalar ``pow`` of compiled code, the one :func:`eq8_step_size` evaluates past the table, and never
+    numpy's vectorised power: numpy dispatches that by CPU (an AVX-512 machine takes its own approximation,
+    which differs in the last bit), and the learners' results must not depend on the machine.
+    """
+    table = np.empty(n)
+    for k in range(n):
+        table[k] = max(alpha_min, alpha0 * decay ** float(k))  # a float exponent: pow, not repeated products
+    return table
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from salrl.kernels.core import Schedule, eq8_step_size
+from salrl.kernels.core import Schedule, eq8_step_size, eq8_table
 from salrl.settings import Config
 
 __all__ = ["QLearningConfig", "QLearner", "alpha_schedule"]
@@ -71,8 +71,8 @@ _MAX_ALPHA_TABLE = 5_000_000
 def alpha_schedule(alpha0: float, decay: float, alpha_min: float) -> np.ndarray:
     """α_t of eq. 8 for t = 1..n, n the first step at which it reaches α_min (capped at 5 million).
 
-    Tabulating once makes the compiled loop exact (the same ``pow`` as eq. 8) without a ``pow`` per
-    step. Past the table (the floor reached, or 5 million steps) the learners evaluate eq. 8
+    Tabulating once makes the compiled loop exact (the same ``pow`` as eq. 8, :func:`~salrl.kernels.core.eq8_table`)
+    without a ``pow`` per step. Past the table (the floor reached, or 5 million steps) the learners evaluate eq. 8
     directly, which gives α_min once the floor is reached and α0 for a constant rate (decay = 1).
     """
     if decay >= 1.0 or alpha0 <= alpha_min:
@@ -81,7 +81,7 @@ def alpha_schedule(alpha0: float, decay: float, alpha_min: float) -> np.ndarray:
         n = _MAX_ALPHA_TABLE
     else:
         n = min(_MAX_ALPHA_TABLE, int(math.ceil(math.log(alpha_min / alpha0) / math.log(decay))) + 2)
-    table = np.maximum(alpha_min, alpha0 * decay ** np.arange(n, dtype=np.float64))
+    table = eq8_table(float(alpha0), float(decay), float(alpha_min), n)
     table.setflags(write=False)
     return table
 

@@ -11,6 +11,7 @@ import numpy as np
 from salrl.al.history import HISTORY_FORMAT, HISTORY_VERSION, ApprenticeshipResult, IterationRecord, PolicyReport
 from salrl.data.formats import FormatError, read_npz_header
 from salrl.sal.buffer import TrajectoryBuffer
+from salrl.utils import norm
 
 __all__ = ["BUFFER_COLUMNS", "SALIterationRecord", "SALResult", "load_history"]
 
@@ -42,7 +43,7 @@ class SALResult(ApprenticeshipResult):
     def _row(self, record: IterationRecord, report: PolicyReport) -> dict[str, Any]:
         assert isinstance(record, SALIterationRecord)
         row = super()._row(record, report)
-        row["fe_distance_buffer"] = float(np.linalg.norm(report.mu - record.target_mu))
+        row["fe_distance_buffer"] = norm(report.mu - record.target_mu)
         return row | {key: record.buffer.get(key, np.nan) for key in BUFFER_COLUMNS}
 
     def _arrays(self) -> dict[str, np.ndarray]:
