@@ -155,18 +155,13 @@ def test_bad_rollouts_per_start_refused():
 
 # ---------------------------------------------------------------------------------------------- policy files
 def test_policy_written_by_salrl_train_loads(tmp_path):
-    from salrl.cli.train import save_policy as train_save_policy
-
-    path = train_save_policy(
-        tmp_path / "policy.npz",
-        GOOD,
-        2,
-        {"method": "sal", "env_id": "salrl/Quadrotor1D-v0", "env_config": CONFIG.to_dict(), "seed": 4},
-    )
-    saved = load_policy(path)
-    assert isinstance(saved, SavedPolicy) and saved.meta["method"] == "sal" and saved.meta["seed"] == 4
-    np.testing.assert_array_equal(saved.actions, GOOD)
-    assert evaluate(saved, seed=0).performance == evaluate(GOOD, seed=0).performance
+    out = tmp_path / "rl"
+    args = ["train", "--method", "rl", "--out", str(out), "--iterations", "1", "--set", "al.train_trajectories=20"]
+    assert runner.invoke(app, [*args, "--seed", "4", "--quiet"]).exit_code == 0
+    saved = load_policy(out / "policy.npz")
+    assert isinstance(saved, SavedPolicy) and saved.meta["method"] == "rl" and saved.meta["seed"] == 4
+    assert saved.meta["version"] == 1 and saved.linear is None
+    assert evaluate(saved, seed=0).performance == evaluate(saved.actions, seed=0).performance
 
 
 def test_saved_policy_carries_its_environment(tmp_path):

@@ -19,10 +19,13 @@ that score salrl's own methods.
 :func:`rollout_frames` runs one trajectory of any such policy in the environment's ``rgb_array`` render mode
 and returns its frames, for :func:`salrl.envs.animation.save_animation` (``salrl animate``).
 
-The policy file (``policy.npz``, format ``salrl-policy`` version 1, docs/file-formats.md) holds the array
-``actions`` ((n_states,) int64, the action of every discrete state) and the JSON string ``meta``:
-``{"format": "salrl-policy", "version": 1, "n_states", "n_actions", "env_id", "env_config", ...}`` plus what
-the writer adds (``method``, ``seed``).
+The policy file (``policy.npz``, format ``salrl-policy``, docs/file-formats.md) holds the array ``actions``
+((n_states,) int64, the action of every discrete state) and the JSON string ``meta``: ``{"format":
+"salrl-policy", "version": 1, "n_states", "n_actions", "env_id", "env_config", ...}`` plus what the writer adds
+(``method``, ``seed``). Version 2 adds ``"kind": "linear"``: a policy of the continuous state (a
+:class:`~salrl.rl.continuous.LinearPolicy`, one greedy linear policy or the PFP vote of several, eq. 4), its
+members' arrays ``thetas``, ``biases`` and ``weights`` beside ``actions`` (its action at every cell's anchor), and
+its features' spec in ``meta["features"]``. A table is still written as version 1, which every reader reads.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -49,6 +52,9 @@ from salrl.rl.measures import Return, TrajectoryMeasure
 from salrl.rl.policies import Policy
 from salrl.seeding import SeedLike, as_generator
 from salrl.utils import atomic_write_npz
+
+if TYPE_CHECKING:
+    from salrl.rl.continuous import LinearPolicy
 
 __all__ = [
     "MEASURES",
@@ -66,7 +72,11 @@ __all__ = [
 ]
 
 POLICY_FORMAT = "salrl-policy"
-POLICY_VERSION = 1
+POLICY_VERSION = 2
+"""The newest version :func:`load_policy` reads. :func:`save_policy` writes a table as version 1 (every reader's)
+and a linear policy as version 2."""
+_MAX_MEMBERS = 100_000
+"""Members a linear policy file may hold (a vote over every AL/SAL iteration has iterations + 1)."""
 MEASURES = ("tracking", "tracking+crash", "return")
 """User-facing measure names (CLARIFICATIONS item 4)."""
 QUADROTOR_ID = "salrl/Quadrotor1D-v0"
@@ -82,10 +92,14 @@ class SavedPolicy:
     """A policy read from a ``policy.npz``, with the environment it was trained on."""
 
     policy: Policy
+    """The action of every discrete state (for a linear policy: at every cell's anchor, the bin centre)."""
     env_id: str
     env_config: dict[str, Any]
     meta: dict[str, Any] = field(default_factory=dict)
     """The whole JSON ``meta`` of the file (``method``, ``seed``, ``created_by``, ...)."""
+    linear: LinearPolicy | None = None
+    """A policy of the continuous state (version 2's ``"kind": "linear"``), which :func:`evaluate` executes on the
+    continuous quadrotor with its own features; None for a table."""
 
     @property
     def actions(self) -> np.ndarray:
@@ -94,15 +108,20 @@ class SavedPolicy:
 
 def save_policy(
     path: str | os.PathLike[str],
-    policy: Policy | np.ndarray,
+    policy: Policy | np.ndarray | LinearPolicy,
     *,
     env_id: str,
     env_config: Mapping[str, Any],
     n_actions: int | None = None,
     **meta: Any,
 ) -> Path:
-    """Write a deterministic policy (a :class:`Policy`'s most probable actions, or an action table) as
-    ``policy.npz`` (module docstring), atomically. Extra keyword arguments go into ``meta``."""
+    """Write a deterministic policy (a :class:`Policy`'s most probable actions, an action table, or a
+    :class:`~salrl.rl.continuous.LinearPolicy`) as ``policy.npz`` (module docstring), atomically. Extra keyword
+    arguments go into ``meta``."""
+    from salrl.rl.continuous import LinearPolicy  # noqa: PLC0415
+
+    if isinstance(policy, LinearPolicy):
+        return _save_linear(path, policy, env_id, env_config, meta)
     if isinstance(policy, Policy):
         actions, n_actions = policy.actions, policy.n_actions
     else:
@@ -111,9 +130,19 @@ def save_policy(
             raise ValueError("save_policy: pass n_actions with an action table")
         Policy.from_actions(actions, n_actions)  # validates the table
     fields = {"n_states": int(actions.shape[0]), "n_actions": int(n_actions), "env_id": env_id}
-    header = make_header(POLICY_FORMAT, POLICY_VERSION, {**fields, "env_config": dict(env_config), **meta})
+    header = make_header(POLICY_FORMAT, 1, {**fields, "env_config": dict(env_config), **meta})
     text = json.dumps(header, sort_keys=True, allow_nan=False)
     return atomic_write_npz(path, {"actions": np.asarray(actions, dtype=np.int64), "meta": np.array(text)})
+
+
+def _save_linear(
+    path: str | os.PathLike[str], policy: LinearPolicy, env_id: str, env_config: Mapping[str, Any], meta: dict
+) -> Path:
+    fields = {"kind": "linear", "n_states": policy.n_states, "n_actions": policy.n_actions, "env_id": env_id,
+              "n_members": policy.n_members, "features": policy.features.spec()}  # fmt: skip
+    header = make_header(POLICY_FORMAT, 2, {**fields, "env_config": dict(env_config), **meta})
+    arrays = {"actions": policy.actions, "thetas": policy.thetas, "biases": policy.biases, "weights": policy.weights}
+    return atomic_write_npz(path, {**arrays, "meta": np.array(json.dumps(header, sort_keys=True, allow_nan=False))})
 
 
 def load_policy(path: str | os.PathLike[str]) -> SavedPolicy:
@@ -152,7 +181,47 @@ def load_policy(path: str | os.PathLike[str]) -> SavedPolicy:
     env_id, env_config = meta.get("env_id"), meta.get("env_config", {})
     if not isinstance(env_id, str) or not env_id or not isinstance(env_config, dict):
         raise FormatError(f"{path}: meta must name env_id (a string) and env_config (an object)")
-    return SavedPolicy(policy, env_id, env_config, meta)
+    kind = meta.get("kind", "table")
+    if kind == "table":
+        return SavedPolicy(policy, env_id, env_config, meta)
+    if kind != "linear" or meta["version"] < 2:
+        raise FormatError(f"{path}: unknown policy kind {kind!r} (salrl-policy version {meta['version']})")
+    return SavedPolicy(policy, env_id, env_config, meta, _load_linear(path, meta, members, env_config))
+
+
+def _load_linear(
+    path: Path, meta: dict[str, Any], members: dict[str, tuple[tuple[int, ...], np.dtype]], env_config: dict
+) -> LinearPolicy:
+    """The linear policy of a version-2 file, every shape checked from the array headers before an array is read
+    (the compiled kernels index with them)."""
+    from salrl.rl.continuous import LinearPolicy, features_from_spec  # noqa: PLC0415
+
+    try:
+        features = features_from_spec(meta.get("features"))
+        config = QuadrotorConfig.from_dict(env_config)
+    except (TypeError, ValueError) as exc:
+        raise FormatError(f"{path}: {' '.join(str(exc).split())}") from None
+    n_members = meta.get("n_members")
+    if isinstance(n_members, bool) or not isinstance(n_members, int) or not 1 <= n_members <= _MAX_MEMBERS:
+        raise FormatError(f"{path}: meta n_members must be an integer in [1, {_MAX_MEMBERS}], got {n_members!r}")
+    if meta["n_states"] != config.n_states:
+        raise FormatError(f"{path}: {meta['n_states']} states, but its env_config has {config.n_states} cells")
+    expected = {
+        "thetas": (n_members, features.n_basis, features.n_actions),
+        "biases": (n_members, config.n_states, features.n_actions),
+        "weights": (n_members,),
+    }
+    for name, shape in expected.items():
+        if name not in members:
+            raise FormatError(f"{path}: a linear policy needs the array {name!r}")
+        if members[name][0] != shape or members[name][1].kind != "f":
+            raise FormatError(f"{path}: {name!r} must be a float array of shape {shape}, got {members[name][0]}")
+    with np.load(path, allow_pickle=False) as npz:
+        arrays = {name: np.asarray(npz[name], dtype=np.float64) for name in expected}
+    if not all(np.isfinite(a).all() for a in arrays.values()) or np.any(arrays["weights"] < 0.0):
+        raise FormatError(f"{path}: a linear policy's arrays must be finite and its weights non-negative")
+    z, v = config.bin_centres()
+    return LinearPolicy(arrays["thetas"], arrays["biases"], arrays["weights"], features, np.stack([z, v], axis=1))
 
 
 # ---------------------------------------------------------------------------------------------- engines and measures
@@ -238,8 +307,12 @@ def _predicted_actions(predict: Callable[..., Any], n_states: int) -> np.ndarray
 
 def policy_table(policy: Any, n_states: int, n_actions: int) -> Policy:
     """``policy`` (any of the kinds :func:`evaluate` accepts) as an (n_states, n_actions) :class:`Policy`."""
+    from salrl.rl.continuous import LinearPolicy  # noqa: PLC0415
+
     if isinstance(policy, SavedPolicy):
         policy = policy.policy
+    if isinstance(policy, LinearPolicy):  # read at the cells' anchors (the bin centres)
+        policy = policy.actions
     if isinstance(policy, Policy):
         table = policy
     elif isinstance(policy, np.ndarray) or isinstance(policy, (list, tuple)):
@@ -354,9 +427,11 @@ def evaluate(
     if measure is None:
         measure = "tracking" if isinstance(getattr(engine, "config", None), QuadrotorConfig) else "return"
     measure_fn = measure_by_name(measure, engine)
-    table = policy_table(policy, engine.n_states, engine.n_actions)
+    executed, engine = _on_continuous_states(policy, engine)
+    if executed is None:
+        executed = policy_table(policy, engine.n_states, engine.n_actions)
     starts = np.repeat(engine.initial_states, int(rollouts_per_start))
-    batch = engine.execute(table, starts, as_generator(seed), epsilon=float(epsilon), record=True)
+    batch = engine.execute(executed, starts, as_generator(seed), epsilon=float(epsilon), record=True)
     data = batch.trajectories
     assert data is not None  # record=True
     values = np.asarray(measure_fn(data), dtype=np.float64)
@@ -374,6 +449,30 @@ def evaluate(
         env_id=engine.env_id,
         trajectories=data,
     )
+
+
+def _on_continuous_states(policy: Any, engine: RolloutEngine) -> tuple[Any, RolloutEngine]:
+    """A policy of the continuous state and the engine to execute it on, when ``engine`` is the continuous
+    quadrotor's; else (None, ``engine``), and the policy is read as a table of the cells.
+
+    A linear policy (a saved one too) is executed with its own features, whatever features ``engine`` was made
+    with: the kernel evaluates ψ(s) from the engine's. Any other object the engine executes (the PD of eq. 7, an
+    SB3 network as :class:`~salrl.rl.continuous.MLPPolicy`) acts on the state as it is.
+    """
+    from salrl.envs.quadrotor.continuous import ContinuousQuadrotorEngine  # noqa: PLC0415
+    from salrl.rl.continuous import LinearPolicy  # noqa: PLC0415
+
+    if not isinstance(engine, ContinuousQuadrotorEngine):
+        return None, engine
+    if isinstance(policy, SavedPolicy):
+        policy = policy.linear
+    if isinstance(policy, LinearPolicy):
+        if not np.array_equal(policy.features.params, engine.features.params):
+            engine = ContinuousQuadrotorEngine(engine.config, policy.features, gamma=engine.gamma)
+        return policy, engine
+    if not isinstance(policy, Policy) and callable(getattr(policy, "exec_policy", None)):
+        return policy, engine
+    return None, engine
 
 
 # ---------------------------------------------------------------------------------------------- see a policy fly

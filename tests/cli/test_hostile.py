@@ -189,7 +189,36 @@ def _many(*setups) -> Callable[[Path, Path], None]:
     return setup
 
 
+def _linear_policy(
+    thetas: tuple[int, ...] | None = None, nan: bool = False, features: dict | None = None
+) -> Callable[[Path, Path], None]:
+    """A linear policy file (salrl-policy v2) as ``salrl train --env quadrotor-continuous`` writes it, then spoilt:
+    ``thetas`` of another shape, a NaN bias, or another feature spec."""
+
+    def setup(box: Path, demo: Path) -> None:
+        from salrl.api import save_policy  # noqa: PLC0415
+        from salrl.envs.quadrotor import QuadrotorConfig  # noqa: PLC0415
+        from salrl.envs.quadrotor.continuous import CONTINUOUS_ENV_ID, ContinuousQuadrotorEngine  # noqa: PLC0415
+
+        engine = ContinuousQuadrotorEngine()
+        policy = engine.greedy_policy(np.zeros(engine.count_shape), np.random.default_rng(0))
+        path = save_policy(box / "p.npz", policy, env_id=CONTINUOUS_ENV_ID, env_config=QuadrotorConfig().to_dict())
+        arrays = _arrays(path)
+        meta = json.loads(str(arrays["meta"][()]))
+        if thetas is not None:
+            arrays["thetas"] = np.zeros(thetas)
+        if nan:
+            arrays["biases"] = np.full(arrays["biases"].shape, np.nan)
+        if features is not None:
+            meta["features"] = features
+        arrays["meta"] = np.array(json.dumps(meta))
+        np.savez(path, **arrays)
+
+    return setup
+
+
 T = ["train", "--method", "rl", "--out", "run", "--quiet"]
+TC = [*T, "--env", "quadrotor-continuous"]
 TS = ["train", "--method", "sal", "--out", "run", "--quiet"]
 G = ["demo", "generate", "-c", "overdamped", "-n", "231"]
 
@@ -390,7 +419,34 @@ CASES: list[Case] = [
         ("newer",),
         lambda box, demo: _with_meta(demo, box / "v.npz", version=99),
     ),  # fmt: skip
+    # train and demo generate on the continuous quadrotor
+    Case("train-continuous-tilings-0", [*TC, "--set", "features.tilings=0"], ("features.tilings",)),
+    Case("train-continuous-tile-grid", [*TC, "--set", "features.tile_grid=0,5"], ("features.tile_grid",)),
+    Case(
+        "train-continuous-rbf-nan",
+        [*TC, "--set", "features.kind=rbf", "--set", "features.rbf_width=nan"],
+        ("rbf_width",),
+    ),  # fmt: skip
+    Case("train-continuous-huge-grid", [*TC, "--set", "features.tile_grid=100000,100000"], ("memory",)),
+    Case("train-continuous-pd-on", [*TC, "--set", "pd_on=cell"], ("pd_on",)),
+    Case(
+        "train-continuous-tabular-demo",
+        [*TC, "--method", "al", "--demo", "demo.npz"],
+        ("Quadrotor1DContinuous-v0",),
+        _copy_demo(),
+    ),  # fmt: skip
+    Case("train-continuous-env-typo", [*T, "--env", "quadrotor-continous"], ("--env",)),
+    Case("generate-pd-on-tabular", [*G, "-o", "x.npz", "--pd-on", "bin-centre"], ("--pd-on",)),
+    Case("generate-env-unknown", [*G, "-o", "x.npz", "--env", "cartpole"], ("--env",)),
     # evaluate, animate, demo export / import
+    Case("eval-linear-thetas", ["evaluate", "--policy", "p.npz"], ("thetas",), _linear_policy(thetas=(3, 5, 2))),
+    Case("eval-linear-nan", ["evaluate", "--policy", "p.npz"], ("finite",), _linear_policy(nan=True)),
+    Case(
+        "eval-linear-spec",
+        ["evaluate", "--policy", "p.npz"],
+        ("feature spec",),
+        _linear_policy(features={"kind": "tiles", "n_z": -1}),
+    ),  # fmt: skip
     Case("eval-fifo", ["evaluate", "--policy", "pipe"], ("not a regular file",), _fifo("pipe")),
     Case("eval-loop", ["evaluate", "--policy", "loop"], ("symbolic links",), _loop("loop")),
     Case("eval-folder", ["evaluate", "--policy", "d"], ("folder",), _dir("d")),

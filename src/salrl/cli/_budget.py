@@ -18,6 +18,7 @@ __all__ = [
     "Budget",
     "available_memory",
     "check_budget",
+    "continuous_budget",
     "corridor_budget",
     "demo_budget",
     "format_bytes",
@@ -109,18 +110,44 @@ def _trajectories(n: int, horizon: int) -> int:
 
 def quadrotor_budget(config: Any, units: int, workers: int, what: str = "this run") -> Budget:
     """A quadrotor run (``salrl reproduce quadrotor`` or ``salrl train``): ``units`` units, ``workers`` at once."""
-    env, al, sal = config.env, config.al, config.sal_config()
-    n_states, horizon, iterations = env.n_z_bins * env.n_v_bins, env.horizon, al.iterations
+    n_states = config.env.n_z_bins * config.env.n_v_bins
     dim = n_states * 2
-    demo = _trajectories(config.demo.trajectories, horizon)
-    batch = _trajectories(al.train_trajectories + n_states * (1 + sal.buffer_size), horizon)
     per_iteration = 8 * (2 * dim + 3 * n_states)  # μ_i, the feature weights, π_i, π̂_i and the vote
-    unit = 2 * demo + batch + (iterations + 1) * per_iteration + 8 * dim
+    return _study_budget(config, units, workers, what, _STEP_BYTES, per_iteration, 8 * dim)
+
+
+def continuous_budget(config: Any, units: int, workers: int, what: str = "this run") -> Budget:
+    """A continuous-quadrotor run (``salrl reproduce continuous`` or ``salrl train --env quadrotor-continuous``):
+    as :func:`quadrotor_budget`, with float observations in every recorded step and the feature tables (θ, μ, w,
+    the reward) sized by the state features; every π_i's θ is kept for the PFP vote."""
+    env, features = config.env, config.features
+    n_cells = env.n_z_bins * env.n_v_bins
+    if features.kind == "rbf":
+        n_basis = features.rbf_centres[0] * features.rbf_centres[1]
+    else:  # a shifted tiling has one tile more along each axis
+        n_z, n_v = features.tile_grid or (env.n_z_bins, env.n_v_bins)
+        n_basis = features.tilings * (n_z + 1) * (n_v + 1)
+    dim = 2 * n_basis
+    per_iteration = 8 * (4 * dim + 2 * 2 * n_cells + 3 * n_cells)  # θ_i, μ_i, w_i, R; π_i's cell biases; π_i, π̂_i
+    return _study_budget(config, units, workers, what, _STEP_BYTES + 16, per_iteration, 8 * 3 * dim)
+
+
+def _study_budget(
+    config: Any, units: int, workers: int, what: str, step_bytes: int, per_iteration: int, fixed: int
+) -> Budget:
+    """Memory and steps of ``units`` AL/SAL/RL units on the quadrotor's cells, ``workers`` at once: the parent
+    holds the demonstrations and each unit's records, a unit its demonstration, its largest batch of recorded
+    trajectories (``step_bytes`` a step), ``per_iteration`` bytes kept per iteration and ``fixed`` more."""
+    env, al, sal = config.env, config.al, config.sal_config()
+    n_cells, horizon, iterations = env.n_z_bins * env.n_v_bins, env.horizon, al.iterations
+    demo = config.demo.trajectories * horizon * step_bytes
+    batch = (al.train_trajectories + n_cells * (1 + sal.buffer_size)) * horizon * step_bytes
+    unit = 2 * demo + batch + (iterations + 1) * per_iteration + fixed
     parent = 2 * demo + units * (_UNIT_OVERHEAD + (iterations + 1) * 256)
     concurrent = min(max(workers, 1), units)
     memory = parent + concurrent * (unit + (_PROCESS if workers > 1 else 0))
-    rl_phase = config.baseline_config().trajectories_per_phase or (al.train_trajectories + n_states)
-    per_unit_steps = (iterations + 1) * max(al.train_trajectories + n_states, rl_phase) * horizon
+    rl_phase = config.baseline_config().trajectories_per_phase or (al.train_trajectories + n_cells)
+    per_unit_steps = (iterations + 1) * max(al.train_trajectories + n_cells, rl_phase) * horizon
     steps = units * per_unit_steps + 2 * config.demo.trajectories * horizon
     return Budget(int(memory), int(steps), what)
 
@@ -144,7 +171,7 @@ def corridor_budget(config: Any, workers: int, what: str = "the corridor study")
     return Budget(int(memory), int(steps), what)
 
 
-def demo_budget(n_trajectories: int, horizon: int, n_states: int) -> Budget:
-    """``salrl demo generate``: the trajectories, written once."""
-    memory = 2 * _trajectories(n_trajectories, horizon) + 64 * n_states
+def demo_budget(n_trajectories: int, horizon: int, n_states: int, float_observations: bool = False) -> Budget:
+    """``salrl demo generate``: the trajectories, written once (with ``float_observations``, their (z, ż) too)."""
+    memory = 2 * _trajectories(n_trajectories, horizon) * (2 if float_observations else 1) + 64 * n_states
     return Budget(int(memory), int(n_trajectories) * int(horizon), f"{n_trajectories} trajectories × {horizon} steps")

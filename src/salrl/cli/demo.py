@@ -20,7 +20,7 @@ import dataclasses
 import json
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import typer
@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["register", "demo_app", "dataset_summary"]
 
 QUADROTOR_ID = "salrl/Quadrotor1D-v0"
+CONTINUOUS_ID = "salrl/Quadrotor1DContinuous-v0"
 _MAX_LISTED = 12
 
 demo_app = typer.Typer(
@@ -68,11 +69,26 @@ def _quadrotor_config(env_config: dict[str, Any]) -> tuple[QuadrotorConfig | Non
     return config, [str(w.message) for w in caught]
 
 
+def _cells_of(dataset: TrajectoryDataset) -> TrajectoryDataset:
+    """A continuous-quadrotor file's trajectories with the cell of every recorded (z, ż), which coverage, M
+    (eq. 10 counts bins) and the unavoidable states read."""
+    from salrl.envs.quadrotor.continuous import ContinuousQuadrotorEngine  # noqa: PLC0415
+
+    config, problems = _quadrotor_config(dataset.env_config)
+    if config is None:
+        raise ValueError(f"{dataset.env_id!r}: {problems[0]}")
+    if dataset.states.ndim != 3 or dataset.states.shape[2] != 2:
+        raise ValueError(f"{dataset.env_id!r}: observations must be (z, ż) pairs, got shape {dataset.states.shape}")
+    return ContinuousQuadrotorEngine(config).trajectories(dataset)
+
+
 def dataset_summary(dataset: TrajectoryDataset, meta: dict[str, Any] | None = None) -> dict[str, Any]:
     """Everything ``salrl demo info`` reports, as a JSON-able dict."""
     from salrl.demos.unavoidable import unavoidable_initial_states  # noqa: PLC0415
     from salrl.envs.quadrotor import TrackingError  # noqa: PLC0415
 
+    if dataset.n_states is None and dataset.env_id == CONTINUOUS_ID:
+        dataset = _cells_of(dataset)
     if dataset.n_states is None:
         # coverage is counted over discrete start states; a float-observation file has none to count
         raise ValueError(f"{dataset.env_id!r}: the trajectories record continuous states, not discrete ones")
@@ -101,7 +117,7 @@ def dataset_summary(dataset: TrajectoryDataset, meta: dict[str, Any] | None = No
         "notes": [],
     }
     notes: list[str] = summary["notes"]
-    if dataset.env_id != QUADROTOR_ID:
+    if dataset.env_id not in (QUADROTOR_ID, CONTINUOUS_ID):
         notes.append(
             f"environment {dataset.env_id!r} is not the quadrotor: M, crossings and unavoidable states not computed"
         )
@@ -210,9 +226,17 @@ def generate(
     max_memory: str = typer.Option(
         None, "--max-memory", help="Refuse files estimated to need more memory than this (4G, 512M)."
     ),
+    env: str = typer.Option(
+        "quadrotor", "--env", help="quadrotor (cells) or quadrotor-continuous (float (z, ż) observations)."
+    ),
+    pd_on: str = typer.Option(
+        "state", "--pd-on", help="quadrotor-continuous: the PD reads the state (default) or its bin centre."
+    ),
 ) -> None:
     """Run a PD demonstrator from every initial state in turn and save the trajectories."""
-    run_guarded(_generate, controller, out, seed, trajectories, set_, reading, tie_action, force, max_memory)
+    run_guarded(
+        _generate, controller, out, seed, trajectories, set_, reading, tie_action, force, max_memory, env, pd_on
+    )
 
 
 def _generate(
@@ -225,15 +249,29 @@ def _generate(
     tie_action: int,
     force: bool,
     max_memory: str | None,
+    env: str = "quadrotor",
+    pd_on: str = "state",
 ) -> None:
     from salrl.cli._budget import check_budget, demo_budget, parse_size  # noqa: PLC0415
     from salrl.data.io import save_dataset  # noqa: PLC0415
     from salrl.demos.pd import generate_demonstration, pd_controller  # noqa: PLC0415
     from salrl.envs.quadrotor import QuadrotorConfig, TrackingError  # noqa: PLC0415
+    from salrl.envs.registration import resolve_env_id  # noqa: PLC0415
     from salrl.seeding import check_seed  # noqa: PLC0415
 
     if trajectories < 1:
         raise UserError(f"--trajectories must be at least 1, got {trajectories}")
+    try:
+        env_id = resolve_env_id(env)
+    except ValueError:
+        env_id = env
+    if env_id not in (QUADROTOR_ID, CONTINUOUS_ID):
+        raise UserError(f"--env must be quadrotor or quadrotor-continuous, got {env!r}")
+    continuous = env_id == CONTINUOUS_ID
+    if pd_on not in ("state", "bin-centre"):
+        raise UserError(f"--pd-on must be state or bin-centre, got {pd_on!r}")
+    if pd_on != "state" and not continuous:
+        raise UserError("--pd-on applies to --env quadrotor-continuous (on the tabular quadrotor the PD reads bins)")
     check_seed(seed, "--seed")
     folder = out.parent if str(out.parent) else Path(".")
     if not folder.is_dir():
@@ -247,15 +285,25 @@ def _generate(
     pd = pd_controller(controller, reading=reading, tie_action=tie_action)
     config = apply_overrides(QuadrotorConfig(), set_)
     limit = None if max_memory is None else parse_size(max_memory)
-    check_budget(demo_budget(trajectories, config.horizon, config.n_states), limit, None)  # steps: as memory
-    dataset = generate_demonstration(pd, np.random.default_rng(seed), config, n_trajectories=trajectories)
+    budget = demo_budget(trajectories, config.horizon, config.n_states, float_observations=continuous)
+    check_budget(budget, limit, None)  # steps: as memory
+    rng = np.random.default_rng(seed)
+    if continuous:
+        from salrl.demos.continuous import generate_continuous_demonstration  # noqa: PLC0415
+
+        on: Literal["state", "bin-centre"] = "bin-centre" if pd_on == "bin-centre" else "state"
+        recorded = generate_continuous_demonstration(pd, rng, config, trajectories, on=on)
+        m = TrackingError(config.target_z_bin, config.n_v_bins)(recorded)  # over the cells, as the tabular M
+        dataset = recorded.to_float_dataset()
+    else:
+        dataset = generate_demonstration(pd, rng, config, n_trajectories=trajectories)
+        m = TrackingError(config.target_z_bin, config.n_v_bins)(dataset)
     dataset = dataclasses.replace(
         dataset,
         metadata={**dataset.metadata, "seed": seed, "n_trajectories": trajectories, "generator": "salrl demo generate"},
     )
     # Without --force the file is created exclusively: of two runs writing one file, exactly one succeeds.
     save_dataset(dataset, out, exclusive=not force)
-    m = TrackingError(config.target_z_bin, config.n_v_bins)(dataset)
     console.print(
         f"wrote {out}: {dataset.n_trajectories} trajectories × {dataset.horizon} steps, "
         f"controller {pd.name} ({dataset.metadata.get('demo')}), seed {seed}, M = {m.mean():.2f}",

@@ -97,7 +97,13 @@ def check_results_folder(out: Path, studies: tuple[str, ...] = ()) -> None:
 
 def check_budgets(options: Any, configs: dict[str, Any], max_memory: int | None, max_steps: int | None) -> None:
     """Refuse, with the estimate, a study whose memory or work would not fit (before anything runs)."""
-    from salrl.cli._budget import Budget, check_budget, corridor_budget, quadrotor_budget  # noqa: PLC0415
+    from salrl.cli._budget import (  # noqa: PLC0415
+        Budget,
+        check_budget,
+        continuous_budget,
+        corridor_budget,
+        quadrotor_budget,
+    )
     from salrl.experiments.config import BASELINES, DEMOS, METHODS  # noqa: PLC0415
     from salrl.experiments.robustness import variant_configs  # noqa: PLC0415
     from salrl.experiments.studies import STUDIES  # noqa: PLC0415
@@ -118,10 +124,9 @@ def check_budgets(options: Any, configs: dict[str, Any], max_memory: int | None,
         elif name == "corridor":
             budget = corridor_budget(configs[name], options.workers)
         elif name == "continuous":
-            config = configs[name]
             units = seeds * per_seed
-            per_unit = (config.al.iterations + 1) * (config.al.train_trajectories + config.env.n_states)
-            budget = Budget(0, units * per_unit * config.env.horizon, f"the continuous study ({units} units)")
+            what = f"the continuous study ({units} units)"
+            budget = continuous_budget(configs[name], units, options.workers, what)
         elif name == "benchmark":
             # A lower bound: every (task, method, seed) unit runs its budget of trajectories of >= 100 steps.
             config = configs[name]

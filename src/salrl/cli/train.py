@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -19,24 +20,8 @@ if TYPE_CHECKING:
 __all__ = ["register", "train"]
 
 METHOD_CHOICES = ("sal", "al", "rl")
-POLICY_FORMAT = "salrl-policy"
-POLICY_VERSION = 1
-
-
-def save_policy(path: Path, actions: np.ndarray, n_actions: int, meta: dict) -> Path:
-    """The final-policy file (docs/file-formats.md): ``actions`` (n_states,) int64 and a JSON ``meta``."""
-    from salrl.utils import atomic_write_npz  # noqa: PLC0415
-
-    header = {
-        "format": POLICY_FORMAT,
-        "version": POLICY_VERSION,
-        "n_states": int(actions.shape[0]),
-        "n_actions": int(n_actions),
-        **meta,
-    }
-    return atomic_write_npz(
-        path, {"actions": np.asarray(actions, dtype=np.int64), "meta": np.array(json.dumps(header, sort_keys=True))}
-    )
+ENV_CHOICES = ("quadrotor", "quadrotor-continuous")
+"""``--env``: the tabular quadrotor (one-hot features of the 231 cells) or the continuous one (linear features)."""
 
 
 OUTPUT_FILES = ("history.parquet", "history.npz", "policy.npz", "run.json")
@@ -87,21 +72,15 @@ def train(
     max_steps: int | None = None,
 ) -> dict:
     """Check everything (method, seed, settings, sizes, demonstration, ``--out``), then run in the locked folder."""
+    from salrl.cli._budget import check_budget, continuous_budget, parse_size, quadrotor_budget  # noqa: PLC0415
     from salrl.data.io import load_dataset  # noqa: PLC0415
-    from salrl.envs.quadrotor import QuadrotorEngine  # noqa: PLC0415
-    from salrl.experiments.config import QuadrotorExperimentConfig  # noqa: PLC0415
+    from salrl.envs.registration import resolve_env_id  # noqa: PLC0415
+    from salrl.seeding import check_seed  # noqa: PLC0415
     from salrl.settings import apply_overrides  # noqa: PLC0415
 
     if method not in METHOD_CHOICES:
         raise UserError(f"--method must be one of {', '.join(METHOD_CHOICES)}, got {method!r}")
-    if env != "quadrotor":
-        raise UserError(
-            f"--env {env!r} is not supported by 'salrl train' (only 'quadrotor'); "
-            "for your own environment use the Python API (docs/own-environment.md)"
-        )
-    from salrl.cli._budget import check_budget, parse_size, quadrotor_budget  # noqa: PLC0415
-    from salrl.seeding import check_seed  # noqa: PLC0415
-
+    env = _short_env(env, resolve_env_id)
     check_seed(seed, "--seed")
     if iterations is not None:
         if iterations < 0:
@@ -109,22 +88,60 @@ def train(
         if any(pair.partition("=")[0].strip() == "al.iterations" for pair in sets):
             raise UserError("--iterations and --set al.iterations both given; use one of them")
         sets = [*sets, f"al.iterations={iterations}"]
-    config = apply_overrides(QuadrotorExperimentConfig(), sets)
+    config = apply_overrides(_config_class(env)(), sets)
     if max_steps is not None and max_steps < 1:
         raise UserError(f"--max-steps must be at least 1, got {max_steps}")
     limit = None if max_memory is None else parse_size(max_memory)
-    check_budget(quadrotor_budget(config, 1, 1, f"this {method} run"), limit, max_steps)
+    budget = quadrotor_budget if env == "quadrotor" else continuous_budget
+    check_budget(budget(config, 1, 1, f"this {method} run"), limit, max_steps)
     if method != "rl" and demo is None:
-        raise UserError(f"--method {method} needs a demonstration: --demo FILE (make one with 'salrl demo generate')")
-    engine = QuadrotorEngine(config.env, gamma=config.gamma)
+        generate = "salrl demo generate" + (" --env quadrotor-continuous" if env != "quadrotor" else "")
+        raise UserError(f"--method {method} needs a demonstration: --demo FILE (make one with '{generate}')")
+    engine = _engine(env, config)
     demonstration = None
     if demo is not None:
         demonstration = load_dataset(demo, expected_env_id=engine.env_id, expected_env_config=engine.env_config())
+        if env != "quadrotor":  # float observations (format v2): their cells recomputed
+            demonstration = engine.trajectories(demonstration)
     _check_out(out, force)
     with OutputFolder(out):
         if force:
             _clear_previous(out)
         return _train(method, demo, seed, out, quiet, config, engine, demonstration)
+
+
+def _short_env(env: str, resolve: Callable[[str], str]) -> str:
+    """``--env`` as one of :data:`ENV_CHOICES` (a Gymnasium id of one of them is accepted too)."""
+    try:
+        env_id = resolve(env)
+    except ValueError:
+        env_id = env
+    ids = {"salrl/Quadrotor1D-v0": "quadrotor", "salrl/Quadrotor1DContinuous-v0": "quadrotor-continuous"}
+    if env_id not in ids:
+        raise UserError(
+            f"--env {env!r} is not supported by 'salrl train' (choose {' or '.join(ENV_CHOICES)}); "
+            "for your own environment use the Python API (docs/own-environment.md)"
+        )
+    return ids[env_id]
+
+
+def _config_class(env: str) -> Any:
+    """The settings ``--set`` configures: the quadrotor study's, or the continuous study's (features among them)."""
+    if env == "quadrotor":
+        from salrl.experiments.config import QuadrotorExperimentConfig  # noqa: PLC0415
+
+        return QuadrotorExperimentConfig
+    from salrl.experiments.continuous import ContinuousStudyConfig  # noqa: PLC0415
+
+    return ContinuousStudyConfig
+
+
+def _engine(env: str, config: Any) -> Any:
+    if env == "quadrotor":
+        from salrl.envs.quadrotor import QuadrotorEngine  # noqa: PLC0415
+
+        return QuadrotorEngine(config.env, gamma=config.gamma)
+    return config.engine()
 
 
 def _train(
@@ -140,14 +157,9 @@ def _train(
     """The run itself, in the locked output folder (:func:`train` has checked everything)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn  # noqa: PLC0415
 
-    from salrl.al.apprenticeship import run_apprenticeship  # noqa: PLC0415
     from salrl.al.history import IterationRecord  # noqa: PLC0415
-    from salrl.rl.algorithms import QLearningRL  # noqa: PLC0415
-    from salrl.rl.baseline import run_q_learning_baseline  # noqa: PLC0415
-    from salrl.rl.features import OneHotFeatures  # noqa: PLC0415
-    from salrl.sal.algorithm import run_sal  # noqa: PLC0415
+    from salrl.api import save_policy  # noqa: PLC0415
 
-    features = OneHotFeatures(engine.n_states, engine.n_actions)
     rng = np.random.default_rng(seed)
     progress = Progress(
         TextColumn("[bold]{task.description}"),
@@ -165,31 +177,19 @@ def _train(
             report = record.reports["pfp"] if isinstance(record, IterationRecord) else record
             progress.update(task, advance=1, m=f"{report.performance:.1f}")
 
-        rl = QLearningRL(config.qlearning, config.al.train_trajectories, config.al.warm_start)
-        result: Any
-        if method == "rl":
-            result = run_q_learning_baseline(
-                engine, features, rng, config.baseline_config(), callback=tick, qlearning=config.qlearning
-            )
-            table = result.to_table(seed)
-            final_actions = result.policy.actions
-        else:
-            if method == "sal":
-                result = run_sal(engine, features, demonstration, rng, config.sal_config(), callback=tick, rl=rl)
-            else:
-                result = run_apprenticeship(engine, features, demonstration, rng, config.al, callback=tick, rl=rl)
-            table = result.to_table(demo.stem if demo else "none", seed)
-            result.save(out / "history.npz")
-            final_actions = result.final.fused
+        learn = _learn_tabular if engine.env_id == "salrl/Quadrotor1D-v0" else _learn_continuous
+        result, final_policy = learn(method, config, engine, demonstration, rng, tick)
+    if method == "rl":
+        table = result.to_table(seed)
+    else:
+        table = result.to_table(demo.stem if demo else "none", seed)
+        result.save(out / "history.npz")
     from salrl.utils import atomic_write, atomic_write_bytes  # noqa: PLC0415
 
     atomic_write(out / "history.parquet", lambda fh: pq.write_table(table, fh))
-    save_policy(
-        out / "policy.npz",
-        final_actions,
-        engine.n_actions,
-        {"method": method, "env_id": engine.env_id, "env_config": engine.env_config(), "seed": seed},
-    )
+    meta = {"method": method, "seed": seed}
+    save_policy(out / "policy.npz", final_policy, env_id=engine.env_id, env_config=engine.env_config(),
+                n_actions=engine.n_actions, **meta)  # fmt: skip
     final = table.filter(table.column("iteration").to_numpy() == table.column("iteration").to_numpy().max())
     summary = {
         "method": method,
@@ -203,6 +203,43 @@ def _train(
     return summary
 
 
+def _learn_tabular(
+    method: str, config: Any, engine: Any, demonstration: Any, rng: np.random.Generator, tick: Callable
+) -> tuple[Any, np.ndarray]:
+    """The tabular quadrotor: one-hot features, tabular Q-learning; the final policy as an action table."""
+    from salrl.al.apprenticeship import run_apprenticeship  # noqa: PLC0415
+    from salrl.rl.algorithms import QLearningRL  # noqa: PLC0415
+    from salrl.rl.baseline import run_q_learning_baseline  # noqa: PLC0415
+    from salrl.rl.features import OneHotFeatures  # noqa: PLC0415
+    from salrl.sal.algorithm import run_sal  # noqa: PLC0415
+
+    features = OneHotFeatures(engine.n_states, engine.n_actions)
+    rl = QLearningRL(config.qlearning, config.al.train_trajectories, config.al.warm_start)
+    if method == "rl":
+        result: Any = run_q_learning_baseline(
+            engine, features, rng, config.baseline_config(), callback=tick, qlearning=config.qlearning
+        )
+        return result, result.policy.actions
+    if method == "sal":
+        result = run_sal(engine, features, demonstration, rng, config.sal_config(), callback=tick, rl=rl)
+    else:
+        result = run_apprenticeship(engine, features, demonstration, rng, config.al, callback=tick, rl=rl)
+    return result, result.final.fused
+
+
+def _learn_continuous(
+    method: str, config: Any, engine: Any, demonstration: Any, rng: np.random.Generator, tick: Callable
+) -> tuple[Any, Any]:
+    """The continuous quadrotor: the continuous study's run (its features, linear Q-learning); the final policy
+    the linear one itself (π̂ the PFP vote, or the greedy policy of the learned Q)."""
+    from salrl.experiments.continuous import run_continuous_method  # noqa: PLC0415
+
+    if method == "rl" and config.baseline.restart_step_size:
+        method = "rl-restart"
+    run = run_continuous_method(method, config, engine, demonstration, rng, callback=tick)
+    return run.result, run.policy
+
+
 def register(app: typer.Typer) -> None:
     @app.command("train")
     def train_command(
@@ -210,7 +247,9 @@ def register(app: typer.Typer) -> None:
         out: Annotated[
             Path | None, typer.Option(help="Folder for history.parquet, history.npz, policy.npz, run.json; required.")
         ] = None,
-        env: Annotated[str, typer.Option(help="Environment (quadrotor).")] = "quadrotor",
+        env: Annotated[
+            str, typer.Option(help="quadrotor (tabular) or quadrotor-continuous (linear features, its own --set keys).")
+        ] = "quadrotor",
         demo: Annotated[Path | None, typer.Option(help="Demonstration file (salrl demo generate).")] = None,
         iterations: Annotated[int | None, typer.Option(help="AL/SAL iterations or RL phases (default 20).")] = None,
         seed: Annotated[int, typer.Option(help="Seed of the run's random Generator.")] = 0,
@@ -234,9 +273,10 @@ def register(app: typer.Typer) -> None:
         """Run one SAL, AL or RL training run and save its per-iteration history and final policy."""
         if list_settings:
             from salrl.cli.reproduce import settings_lines  # noqa: PLC0415
-            from salrl.experiments.config import QuadrotorExperimentConfig  # noqa: PLC0415
+            from salrl.envs.registration import resolve_env_id  # noqa: PLC0415
 
-            typer.echo("\n".join(settings_lines(QuadrotorExperimentConfig, "salrl train --env quadrotor")))
+            short = run_guarded(_short_env, env, resolve_env_id)
+            typer.echo("\n".join(settings_lines(_config_class(short), f"salrl train --env {short}")))
             return
         for name, value in (("--method", method), ("--out", out)):
             if value is None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -42,7 +42,7 @@ from salrl.experiments.provenance import provenance, versions
 from salrl.experiments.quadrotor import with_crash
 from salrl.experiments.runner import RunSummary, Unit, UnitResult, load_unit_arrays, run_units
 from salrl.rl.algorithms import QLearningRL, RLAlgorithm
-from salrl.rl.baseline import BaselineConfig, run_q_learning_baseline
+from salrl.rl.baseline import BaselineConfig, BaselineResult, run_q_learning_baseline
 from salrl.rl.continuous import ContinuousTrajectories, LinearPolicy, RBFFeatures, StateFeatures, TileCoding
 from salrl.rl.engine import RolloutBatch, RolloutEngine
 from salrl.rl.policies import ExecutablePolicy, Policy
@@ -54,9 +54,11 @@ from salrl.utils import atomic_write_bytes, atomic_write_npz
 
 __all__ = [
     "CONTINUOUS_METHODS",
+    "ContinuousRun",
     "ContinuousStudyConfig",
     "FeatureConfig",
     "continuous_units",
+    "run_continuous_method",
     "run_continuous_study",
     "run_continuous_unit",
 ]
@@ -205,6 +207,59 @@ def _metres(engine: ContinuousQuadrotorEngine, policy: object, rng: np.random.Ge
     return batch.performance, float(batch.tracking_m.mean()), float(batch.crossings.mean())
 
 
+@dataclass(frozen=True, eq=False)
+class ContinuousRun:
+    """One run of a method on the continuous quadrotor (:func:`run_continuous_method`)."""
+
+    result: ApprenticeshipResult | BaselineResult
+    policy: LinearPolicy
+    """The final policy: π̂, the PFP vote over π_0..π_i (eq. 4), for AL and SAL; the greedy policy of the learned
+    linear Q for Q-learning."""
+    members: list[ExecutablePolicy] = field(default_factory=list)
+    """π_0..π_i as executed (AL and SAL): π_0 a cell table, the others greedy linear policies."""
+
+
+def run_continuous_method(
+    method: str,
+    config: ContinuousStudyConfig,
+    engine: ContinuousQuadrotorEngine,
+    demo: ContinuousTrajectories | None,
+    rng: np.random.Generator,
+    callback: Callable[[Any], None] | None = None,
+) -> ContinuousRun:
+    """``rl``/``rl-restart`` (Q-learning on the handcrafted reward), ``al`` (Algorithm 1) or ``sal`` (Algorithm 2)
+    with linear Q-learning as the RL step; ``callback`` sees every iteration's (or phase's) record as it ends. The
+    study's units and ``salrl train --env quadrotor-continuous`` both run this."""
+    if method in ("rl", "rl-restart"):
+        baseline = dataclasses.replace(config.baseline_config(), restart_step_size=method == "rl-restart")
+        result = run_q_learning_baseline(
+            engine, engine.features, rng, baseline, callback=callback, qlearning=config.qlearning
+        )
+        return ContinuousRun(result, LinearPolicy.greedy(result.q, engine.features, engine.anchors))
+    if method not in ("al", "sal"):
+        raise ValueError(f"unknown method {method!r}; choose one of {', '.join(CONTINUOUS_METHODS)}")
+    if demo is None:
+        raise ValueError(f"{method} learns from a demonstration: pass one")
+    rl = _Recording(QLearningRL(config.qlearning, config.al.train_trajectories, config.al.warm_start))
+    run: ApprenticeshipResult  # SAL's is one too
+    if method == "al":
+        run = run_apprenticeship(engine, engine.features, demo, rng, config.al, callback=callback, rl=rl)
+    else:
+        measure = (
+            TrackingWithCrashes(config.env.target_z_bin, config.env.n_v_bins)
+            if config.buffer_measure != "tracking"
+            else None
+        )
+        sal = config.sal_config()
+        run = run_sal(engine, engine.features, demo, rng, sal, measure=measure, callback=callback, rl=rl)
+    pi0 = Policy.from_actions(run.history[0].policy, engine.n_actions)
+    members: list[ExecutablePolicy] = [pi0, *rl.policies[: len(run.history) - 1]]
+    fused = pfp_vote(members, run.final.mixture)
+    if not isinstance(fused, LinearPolicy):  # π_1.. are the engine's greedy linear policies
+        raise TypeError(f"the vote of the continuous policies is a {type(fused).__name__}, not a LinearPolicy")
+    return ContinuousRun(run, fused, members)
+
+
 def run_continuous_unit(
     unit: Unit, config_dict: Mapping[str, Any], seed_sequence: np.random.SeedSequence
 ) -> UnitResult:
@@ -213,39 +268,18 @@ def run_continuous_unit(
     learn_seed, metres_seed = seed_sequence.spawn(2)
     rng = np.random.default_rng(learn_seed)
     engine = config.engine()
-    features = engine.features
-    if unit.method in ("rl", "rl-restart"):
-        baseline = dataclasses.replace(config.baseline_config(), restart_step_size=unit.method == "rl-restart")
-        baseline_result = run_q_learning_baseline(engine, features, rng, baseline, qlearning=config.qlearning)
-        rows = with_crash(baseline_result.to_table(unit.seed_index, method=unit.method), DEFAULT_CRASH_PENALTY)
-        greedy = engine.greedy_policy(baseline_result.q, np.random.default_rng(metres_seed))
-        m = _metres(engine, greedy, np.random.default_rng(metres_seed))
-        return UnitResult(rows=rows, arrays={"rl_policy": baseline_result.policy.actions, "metres_rl": np.array(m)})
-    demo = demonstration(config, unit.demo, int(config_dict["base_seed"]), engine)
-    rl = _Recording(QLearningRL(config.qlearning, config.al.train_trajectories, config.al.warm_start))
-    result: ApprenticeshipResult  # SAL's is one too
-    if unit.method == "al":
-        result = run_apprenticeship(engine, features, demo, rng, config.al, rl=rl)
-    elif unit.method == "sal":
-        measure = (
-            TrackingWithCrashes(config.env.target_z_bin, config.env.n_v_bins)
-            if config.buffer_measure != "tracking"
-            else None
-        )
-        result = run_sal(engine, features, demo, rng, config.sal_config(), measure=measure, rl=rl)
-    else:
-        raise ValueError(f"unknown method {unit.method!r}")
-    final = result.final
+    demo = None if unit.demo == "none" else demonstration(config, unit.demo, int(config_dict["base_seed"]), engine)
+    run = run_continuous_method(unit.method, config, engine, demo, rng)
     metres_rng = np.random.default_rng(metres_seed)
-    pi0 = Policy.from_actions(result.history[0].policy, engine.n_actions)
-    policies = [pi0, *rl.policies[: len(result.history) - 1]]
-    members = [_metres(engine, p, metres_rng) for p in policies]
-    fused = pfp_vote(policies, final.mixture)
-    if not isinstance(fused, LinearPolicy):  # π_1.. are the engine's greedy linear policies
-        raise TypeError(f"the vote of the continuous policies is a {type(fused).__name__}, not a LinearPolicy")
+    if isinstance(run.result, BaselineResult):
+        rows = with_crash(run.result.to_table(unit.seed_index, method=unit.method), DEFAULT_CRASH_PENALTY)
+        m = _metres(engine, run.policy, metres_rng)
+        return UnitResult(rows=rows, arrays={"rl_policy": run.result.policy.actions, "metres_rl": np.array(m)})
+    final = run.result.final
+    members = [_metres(engine, p, metres_rng) for p in run.members]
     proj = np.asarray(final.mixture) @ np.array(members)
     return UnitResult(
-        rows=with_crash(result.to_table(unit.demo, unit.seed_index), DEFAULT_CRASH_PENALTY),
+        rows=with_crash(run.result.to_table(unit.demo, unit.seed_index), DEFAULT_CRASH_PENALTY),
         arrays={
             "rl_policy": final.policy,
             "pfp_policy": final.fused,
@@ -253,8 +287,8 @@ def run_continuous_unit(
             "mixture": final.mixture,
             "metres_rl": np.array(members[-1]),
             "metres_proj": proj,
-            "metres_pfp": np.array(_metres(engine, fused, metres_rng)),
-            "metres_pfp_distilled": np.array(_metres(engine, engine.distill(fused), metres_rng)),
+            "metres_pfp": np.array(_metres(engine, run.policy, metres_rng)),
+            "metres_pfp_distilled": np.array(_metres(engine, engine.distill(run.policy), metres_rng)),
         },
     )
 

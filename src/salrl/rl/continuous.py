@@ -18,9 +18,9 @@ features are the special case ψ(s) = e_cell(s); :func:`TileCoding.grid` with on
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -37,6 +37,7 @@ __all__ = [
     "RBFFeatures",
     "StateFeatures",
     "TileCoding",
+    "features_from_spec",
     "sutton_offsets",
 ]
 
@@ -88,6 +89,10 @@ class StateFeatures(FeatureMap):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name}, {self.n_basis} state features × {self.n_actions} actions)"
+
+    def spec(self) -> dict[str, Any]:
+        """A JSON description that :func:`features_from_spec` rebuilds these features from (a policy file's)."""
+        raise NotImplementedError(f"{type(self).__name__} has no file form")
 
     @property
     def dim(self) -> int:
@@ -195,6 +200,11 @@ class TileCoding(StateFeatures):
     def n_tilings(self) -> int:
         return int(self.offsets.shape[0])
 
+    def spec(self) -> dict[str, Any]:
+        return {"kind": "tiles", "z_range": list(self.ranges[0]), "v_range": list(self.ranges[1]),
+                "n_z": self.grid_shape[0], "n_v": self.grid_shape[1], "offsets": self.offsets.tolist(),
+                "n_actions": self.n_actions}  # fmt: skip
+
 
 class RBFFeatures(StateFeatures):
     """Gaussian radial basis functions ψ_k(s) = exp(−½((z − c_z)/σ_z)² − ½((ż − c_v)/σ_v)²) on an evenly spaced
@@ -213,6 +223,8 @@ class RBFFeatures(StateFeatures):
     ):
         if n_z < 2 or n_v < 2 or not (np.isfinite(width) and width > 0):
             raise ValueError("RBF features need at least 2 × 2 centres and a positive width")
+        self.ranges = (tuple(map(float, z_range)), tuple(map(float, v_range)))
+        self.grid_shape, self.width = (int(n_z), int(n_v)), float(width)
         zc, vc = np.linspace(*z_range, n_z), np.linspace(*v_range, n_v)
         params = kernel.pack_rbf(zc, vc, width * (zc[1] - zc[0]), width * (vc[1] - vc[0]))
         super().__init__(params, n_actions, f"RBF {n_z} × {n_v}, width {width:g}")
@@ -220,6 +232,71 @@ class RBFFeatures(StateFeatures):
     @classmethod
     def for_config(cls, config: GridConfig, n_z: int = 11, n_v: int = 7, width: float = 1.0) -> RBFFeatures:
         return cls(config.z_range_m, config.v_range_m_s, n_z, n_v, width)
+
+    def spec(self) -> dict[str, Any]:
+        return {"kind": "rbf", "z_range": list(self.ranges[0]), "v_range": list(self.ranges[1]),
+                "n_z": self.grid_shape[0], "n_v": self.grid_shape[1], "width": self.width,
+                "n_actions": self.n_actions}  # fmt: skip
+
+
+_SPEC_KEYS = {
+    "tiles": {"kind", "z_range", "v_range", "n_z", "n_v", "offsets", "n_actions"},
+    "rbf": {"kind", "z_range", "v_range", "n_z", "n_v", "width", "n_actions"},
+}
+
+
+def features_from_spec(spec: object) -> StateFeatures:
+    """The features a :meth:`StateFeatures.spec` describes, every value checked (the spec may come from a file,
+    and the compiled kernels index arrays with what it holds): ``ValueError`` for anything else."""
+    if not isinstance(spec, Mapping) or spec.get("kind") not in _SPEC_KEYS:
+        raise ValueError(f"a feature spec is an object with kind 'tiles' or 'rbf', got {spec!r:.80}")
+    kind = str(spec["kind"])
+    if set(spec) != _SPEC_KEYS[kind]:
+        raise ValueError(f"a {kind!r} feature spec has the keys {sorted(_SPEC_KEYS[kind])}, got {sorted(spec)}")
+
+    def integer(name: str, low: int, high: int) -> int:
+        value = spec[name]
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ValueError(f"feature spec {name} must be an integer in [{low}, {high}], got {value!r}")
+        return value
+
+    def span(name: str) -> tuple[float, float]:
+        value = spec[name]
+        if (not isinstance(value, (list, tuple)) or len(value) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
+                or not (np.isfinite(value).all() and value[0] < value[1])):  # fmt: skip
+            raise ValueError(f"feature spec {name} must be two finite numbers, low < high, got {value!r}")
+        return float(value[0]), float(value[1])
+
+    ranges = span("z_range"), span("v_range")
+    n_z, n_v = integer("n_z", 1, _MAX_TILES), integer("n_v", 1, _MAX_TILES)
+    n_actions = integer("n_actions", 2, 2)
+    if kind == "rbf":
+        width = spec["width"]
+        if isinstance(width, bool) or not isinstance(width, (int, float)):
+            raise ValueError(f"feature spec width must be a number, got {width!r}")
+        _check_basis(n_z * n_v)
+        return RBFFeatures(*ranges, n_z, n_v, float(width), n_actions=n_actions)
+    try:
+        offsets = np.asarray(spec["offsets"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError("feature spec offsets must be a list of [z, ż] pairs") from None
+    if offsets.ndim != 2 or offsets.shape[1] != 2 or not 1 <= offsets.shape[0] <= _MAX_TILINGS:
+        raise ValueError(f"feature spec offsets must be 1 to {_MAX_TILINGS} [z, ż] pairs, got shape {offsets.shape}")
+    _check_basis(offsets.shape[0] * (n_z + 1) * (n_v + 1))
+    return TileCoding(*ranges, n_z, n_v, offsets, n_actions=n_actions)
+
+
+def _check_basis(n_basis: int) -> None:
+    if n_basis > _MAX_BASIS:
+        raise ValueError(f"the feature spec asks for about {n_basis} state features, more than {_MAX_BASIS}")
+
+
+_MAX_TILES = 10_000
+"""Tiles (or RBF centres) along one axis that a spec may ask for."""
+_MAX_TILINGS = 1024
+_MAX_BASIS = 2**22
+"""State features a spec may ask for in all (θ alone is then 64 MiB)."""
 
 
 @dataclass(frozen=True, eq=False)
