@@ -85,6 +85,21 @@ def test_a_helper_process_draws_the_same_bytes(run_dir, tmp_path):
         assert path.read_bytes() == (run_dir / "figures" / path.name).read_bytes(), path.name
 
 
+def test_warm_workers_draw_the_same_bytes(run_dir, tmp_path):
+    """Inside a warm_workers block (salrl reproduce) every figure is a task of the warm pool and the parent takes
+    the last ones; every file still equals the one-process run's, in the same order."""
+    from salrl.experiments.runner import warm_workers  # noqa: PLC0415
+
+    for name in ("results.parquet", "manifest.json", "traces.npz"):
+        shutil.copy(run_dir / name, tmp_path / name)
+    _, figures_rng = np.random.default_rng(1).spawn(2)
+    with warm_workers(2):
+        paths = write_figures(tmp_path, figures_rng, workers=2)
+    assert [p.name for p in paths] == [f"{s}.{e}" for s in EXPECTED for e in ("png", "svg")]
+    for path in paths:
+        assert path.read_bytes() == (run_dir / "figures" / path.name).read_bytes(), path.name
+
+
 def test_figures_are_drawn_again_only_when_what_they_are_drawn_from_changes(run_dir, tmp_path, monkeypatch):
     import pyarrow.parquet as pq  # noqa: PLC0415
 

@@ -15,6 +15,8 @@ Drawn with the Agg canvas and saved as PNG and SVG by the same helpers as the qu
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -24,7 +26,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 
 from salrl.envs.corridor import ACTION_NAMES
-from salrl.reporting.figures import STYLE, new_figure, save_figure
+from salrl.reporting.figures import STYLE, draw_shared, new_figure, save_figure
 from salrl.reporting.stats import bootstrap_ci
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -139,32 +141,42 @@ def success_figure(result: CorridorStudyResult, rng: np.random.Generator) -> Fig
     return fig
 
 
-def write_corridor_figures(result: CorridorStudyResult, fig_dir: Path, rng: np.random.Generator) -> list[Path]:
-    """Write Figures 3.4-3.8 as PNG and SVG into ``fig_dir``; returns the paths (PNG, SVG per figure). The
-    bootstrap bands draw from ``rng``."""
-    fig_dir = Path(fig_dir)
+def write_corridor_figures(
+    result: CorridorStudyResult, fig_dir: Path, rng: np.random.Generator, *, workers: int = 1
+) -> list[Path]:
+    """Write Figures 3.3-3.8 as PNG and SVG into ``fig_dir``; returns the paths (PNG, SVG per figure).
+
+    One seed is drawn from ``rng``; each figure's bootstrap draws from its own generator of that seed and its
+    place, so a figure's bytes do not depend on which process draws it (``workers`` > 1:
+    :func:`~salrl.reporting.figures.draw_shared`)."""
+    root = int(rng.integers(0, 2**63 - 1))
+    items = list(enumerate(CORRIDOR_FIGURES))
+    return draw_shared(partial(_draw_corridor_figures, result, Path(fig_dir), root), items, workers)
+
+
+def _draw_corridor_figures(
+    result: CorridorStudyResult, fig_dir: Path, root: int, selected: Sequence[tuple[int, str]]
+) -> list[Path]:
+    """Draw the figures ``selected`` (index into :data:`CORRIDOR_FIGURES`, stem)."""
     n = result.config.env.n_blocks
     demonstrator = np.zeros((result.demonstrator_actions.shape[0], len(ACTION_NAMES)))
     demonstrator[np.arange(demonstrator.shape[0]), result.demonstrator_actions] = 1.0
-    figures = {
-        "corridor_fig3_3": heatmap_figure(
-            demonstrator, "Fig. 3.3 — the demonstrator's action in each state", "demonstrated action", n
+    heatmaps = {
+        "corridor_fig3_3": (demonstrator, "Fig. 3.3 — the demonstrator's action in each state", "demonstrated action"),
+        "corridor_fig3_4": (result.q_setting1, "Fig. 3.4 — Q(s, a), Q-learning with reward setting 1", "Q(s, a)"),
+        "corridor_fig3_5": (
+            result.irl_reward,
+            "Fig. 3.5 — reward R(s) recovered by LP IRL (same in every action column)",
+            "R(s)",
         ),
-        "corridor_fig3_4": heatmap_figure(
-            result.q_setting1, "Fig. 3.4 — Q(s, a), Q-learning with reward setting 1", "Q(s, a)", n
-        ),
-        "corridor_fig3_5": heatmap_figure(
-            result.irl_reward, "Fig. 3.5 — reward R(s) recovered by LP IRL (same in every action column)", "R(s)", n
-        ),
-        "corridor_fig3_6": heatmap_figure(
-            result.al_reward, "Fig. 3.6 — reward R(s, a) = w·φ(s, a) recovered by AL", "R(s, a)", n
-        ),
-        "corridor_fig3_7": heatmap_figure(
-            result.q_al, "Fig. 3.7 — Q(s, a), Q-learning with the AL reward", "Q(s, a)", n
-        ),
-        "corridor_fig3_8": success_figure(result, rng),
+        "corridor_fig3_6": (result.al_reward, "Fig. 3.6 — reward R(s, a) = w·φ(s, a) recovered by AL", "R(s, a)"),
+        "corridor_fig3_7": (result.q_al, "Fig. 3.7 — Q(s, a), Q-learning with the AL reward", "Q(s, a)"),
     }
     paths: list[Path] = []
-    for stem, fig in figures.items():
+    for k, stem in selected:
+        if stem in heatmaps:
+            fig = heatmap_figure(*heatmaps[stem], n_blocks=n)
+        else:
+            fig = success_figure(result, np.random.default_rng([root, k]))
         paths.extend(save_figure(fig, fig_dir, stem))
     return paths

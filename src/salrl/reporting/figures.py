@@ -122,6 +122,8 @@ _PNG_COMPRESSION = 1
 """zlib level of the PNGs: at 1 rather than the default 6, these flat-coloured plots take 7 % more bytes and
 encode in 70 % of the time."""
 
+_SVG_STYLE = {key: value for key, value in STYLE.items() if key.startswith("svg.")}
+
 PERF_LABEL = "performance M (eq. 9), lower is better"
 FE_LABEL = "||μ − μ_D||₂ (dimensionless)"
 ITER_LABEL = "iteration i (1231 environment trajectories each; 0 = initial policy)"
@@ -163,7 +165,10 @@ def save_figure(fig: Figure, fig_dir: Path, stem: str) -> list[Path]:
     matplotlib.image.imsave(png, np.asarray(canvas.buffer_rgba()), format="png", dpi=_PNG_DPI,
                             metadata=_PNG_METADATA, pil_kwargs={"compress_level": _PNG_COMPRESSION})  # fmt: skip
     svg = io.BytesIO()
-    fig.savefig(svg, format="svg", metadata=_SVG_METADATA)
+    # The SVG settings are read when the file is written, not when the figure was made: applied here, so that
+    # every caller's SVG has its text as text and ids from the fixed salt (the same bytes on every run).
+    with matplotlib.rc_context(_SVG_STYLE):
+        fig.savefig(svg, format="svg", metadata=_SVG_METADATA)
     paths = []
     for fmt, buf in (("png", png), ("svg", svg)):
         path = fig_dir / f"{stem}.{fmt}"
@@ -500,30 +505,50 @@ _HELPER_START = 2
 
 
 def draw_shared(draw: Callable[[Sequence[T]], list[Path]], items: Sequence[T], workers: int) -> list[Path]:
-    """``draw(items)``, with the tail of ``items`` drawn by one helper process when ``workers`` > 1.
+    """``draw(items)`` spread over processes when ``workers`` > 1; the paths in the order of ``items``.
 
-    Figures are drawn on one core each (matplotlib is single-threaded), so a second process halves the
-    report's wall time less its start-up, which the split accounts for: the helper gets
-    ``(len(items) − 2) // 2`` items and starts while the parent draws the others. ``draw`` must be picklable
-    (a module-level function, or a ``functools.partial`` of one) and its output must not depend on which
-    process runs it. Ctrl-C and errors stop the helper at once (:func:`salrl.processes.stop_pool`).
+    Figures are drawn on one core each (matplotlib is single-threaded). Inside a
+    :func:`~salrl.experiments.runner.warm_workers` block (``salrl reproduce``), every item is one task on its warm
+    workers, and the parent draws too: it takes the items from the end for as long as they are still waiting,
+    so nobody idles while a figure is left. Outside one, a single helper process draws the tail of ``items``
+    (``(len(items) − 2) // 2`` of them, for its start-up) while the parent draws the rest. ``draw`` must be
+    picklable (a module-level function, or a ``functools.partial`` of one) and its output must not depend on
+    which process runs it. Ctrl-C and errors stop the helpers at once.
     """
-    share = (len(items) - _HELPER_START) // 2 if workers > 1 else 0
-    if share <= 0:
+    if workers < 2 or len(items) < 2:
         return draw(items)
+    from salrl.experiments.runner import warm_pool  # noqa: PLC0415
     from salrl.processes import interrupts_deferred, spawn_pool, stop_pool  # noqa: PLC0415
 
+    pool = warm_pool()
+    if pool is not None:
+        with interrupts_deferred():  # submit() may start the workers
+            futures = [pool.submit(draw, [item]) for item in items]
+        try:
+            drawn: dict[int, list[Path]] = {}
+            for k in reversed(range(len(items))):
+                if not futures[k].cancel():  # a worker has it: every earlier item is taken too
+                    break
+                drawn[k] = draw([items[k]])
+            return [path for k, future in enumerate(futures) for path in (drawn[k] if k in drawn else future.result())]
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise  # a Ctrl-C leaving the warm block stops its workers
+    share = (len(items) - _HELPER_START) // 2
+    if share <= 0:
+        return draw(items)
     head, tail = items[: len(items) - share], items[len(items) - share :]
-    pool = spawn_pool(1)
+    helper = spawn_pool(1)
     try:
         with interrupts_deferred():
-            helped = pool.submit(draw, tail)
+            helped = helper.submit(draw, tail)
         paths = draw(head)
         paths += helped.result()
     except BaseException:
-        stop_pool(pool)
+        stop_pool(helper)
         raise
-    pool.shutdown(wait=True)
+    helper.shutdown(wait=True)
     return paths
 
 

@@ -88,15 +88,16 @@ def report_quadrotor(study_dir: Path, rng: np.random.Generator, *, workers: int 
 
 
 def report_corridor(study_dir: Path, rng: np.random.Generator, *, workers: int = 1) -> StudyReport:
-    """The corridor's claims and Figures 3.4-3.8, from ``study_dir``'s study.npz and results.parquet."""
+    """The corridor's claims and Figures 3.3-3.8, from ``study_dir``'s study.npz and results.parquet (``workers``
+    > 1: the figures are drawn by several processes)."""
     study_dir = Path(study_dir)
     result = CorridorStudyResult.load(study_dir / "study.npz", pq.read_table(study_dir / "results.parquet"))
     claims_rng, figures_rng = rng.spawn(2)
     claims = corridor_claims(result, claims_rng)
     key = figure_key([study_dir / "study.npz", study_dir / "results.parquet"], "corridor-figures",
                      figures_rng.bit_generator.state)  # fmt: skip
-    figures = reuse_or_draw(study_dir / "figures", key,
-                            partial(write_corridor_figures, result, study_dir / "figures", figures_rng))  # fmt: skip
+    figures = reuse_or_draw(study_dir / "figures", key, partial(write_corridor_figures, result,
+                            study_dir / "figures", figures_rng, workers=workers))  # fmt: skip
     manifest = _manifest(study_dir)
     return StudyReport(
         "corridor", STUDIES["corridor"].title, claims, figures, dict(CORRIDOR_FIGURES), manifest=manifest
