@@ -87,7 +87,9 @@ def heatmap_figure(values: np.ndarray, title: str, colour_label: str, n_blocks: 
                 for j in range(n_actions):
                     v = block[i, j]
                     light = (v - vmin) / span > 0.6
-                    ax.text(j, i, _fmt(v), ha="center", va="center", fontsize=6.5, color="black" if light else "white")
+                    colour = "black" if light else "white"
+                    # Inside its cell, so out of the layout: the layout engine need not measure 80 labels per panel.
+                    ax.text(j, i, _fmt(v), ha="center", va="center", fontsize=6.5, color=colour, in_layout=False)
         # Both panels share vmin/vmax, so either image carries the common colour scale.
         fig.colorbar(images[-1], ax=axes[0].tolist(), shrink=0.85, label=colour_label)
         fig.suptitle(title)
