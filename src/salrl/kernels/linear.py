@@ -83,6 +83,18 @@ MODE_TABLE, MODE_VOTE, MODE_PD, MODE_MLP = 0, 1, 2, 3
 ACT_IDENTITY, ACT_RELU, ACT_TANH = 0, 1, 2
 """An MLP layer's activation (MODE_MLP's ``mlp_layers[:, 2]``)."""
 
+TILING = np.dtype(
+    [("offset_z", np.float64), ("offset_v", np.float64), ("last_z", np.int64), ("last_v", np.int64),
+     ("n_v", np.int64), ("first", np.int64)]
+)  # fmt: skip
+"""One tiling as the compiled loop reads it (:func:`_unpack_tiles`): offsets in tile widths, the last tile along z
+and along ż, tiles along ż (a row of the tiling) and the index of its first tile. One record per tiling, so that
+a step walks one array with a constant stride."""
+ONE = np.uint64(1)
+"""1 as a feature index. The rollout loop's feature indices are unsigned: numba wraps every signed index around (a
+negative one counts from the end), a compare and an add per array access that an unsigned one does not need, and
+it would type arithmetic mixing unsigned and signed integers (a literal 1 among them) as float."""
+
 
 def pack_tiles(
     z_range: tuple[float, float], v_range: tuple[float, float], n_z: int, n_v: int, offsets: np.ndarray
@@ -158,27 +170,34 @@ def active_features(fp, z, v, idx, val):
 
 
 @njit(cache=True, nogil=True)
-def _tiles(x, y, tiles_f, tiles_i, idx):
-    """The tile-coding branch of :func:`active_features` with the tilings' numbers unpacked (offsets as floats,
-    tiles along z − 1, tiles along ż − 1 and first index as integers), ``x``, ``y`` the state in tile widths."""
-    for j in range(tiles_f.shape[0]):
-        # Truncation instead of floor: they differ only below 0, which the clip maps to tile 0 either way.
-        iz = min(max(int(x + tiles_f[j, 0]), 0), tiles_i[j, 0])
-        iv = min(max(int(y + tiles_f[j, 1]), 0), tiles_i[j, 1])
-        idx[j] = tiles_i[j, 3] + iz * tiles_i[j, 2] + iv
+def _tile(tiling, x, y):
+    """The active tile of one tiling (a :data:`TILING` record) in the tile-coding branch of
+    :func:`active_features`, ``x``, ``y`` the state in tile widths."""
+    # Truncation instead of floor: they differ only below 0, which the clip maps to tile 0 either way.
+    iz = min(max(int(x + tiling.offset_z), 0), tiling.last_z)
+    iv = min(max(int(y + tiling.offset_v), 0), tiling.last_v)
+    return np.uint64(tiling.first + iz * tiling.n_v + iv)
+
+
+@njit(cache=True, nogil=True)
+def _tiles(x, y, tilings, idx):
+    """The active tile of every tiling (:func:`_tile`)."""
+    for j in range(tilings.shape[0]):
+        idx[j] = _tile(tilings[j], x, y)
 
 
 @njit(cache=True, nogil=True)
 def _unpack_tiles(fp):
+    """The tilings of a feature vector as :data:`TILING` records (none for RBF features)."""
     n_tilings = int(fp[T_N_TILINGS]) if fp[F_KIND] == KIND_TILES else 0
-    tiles_f = np.zeros((n_tilings, 2))
-    tiles_i = np.zeros((n_tilings, 4), dtype=np.int64)
+    tilings = np.empty(n_tilings, dtype=TILING)
     for j in range(n_tilings):
         o = T_FIRST + T_PER_TILING * j
-        tiles_f[j, 0], tiles_f[j, 1] = fp[o], fp[o + 1]
-        tiles_i[j, 0], tiles_i[j, 1] = int(fp[o + 2]) - 1, int(fp[o + 3]) - 1
-        tiles_i[j, 2], tiles_i[j, 3] = int(fp[o + 3]), int(fp[o + 4])
-    return tiles_f, tiles_i
+        tiling = tilings[j]
+        tiling.offset_z, tiling.offset_v = fp[o], fp[o + 1]
+        tiling.last_z, tiling.last_v = int(fp[o + 2]) - 1, int(fp[o + 3]) - 1
+        tiling.n_v, tiling.first = int(fp[o + 3]), int(fp[o + 4])
+    return tilings
 
 
 @njit(cache=True, nogil=True)
@@ -358,9 +377,11 @@ def _pd_action(pd, z, v):
 
 
 @njit(cache=True, nogil=True)
-def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out):  # noqa: C901  (one loop, inlined)
-    """The loop behind :func:`learn` (``theta`` has rows) and :func:`execute` (``theta`` has none). ``tiles`` is a
-    constant of each inlined copy, so the tile-coding copy carries no dense-feature branch."""
+def _rollouts(  # noqa: C901  (one loop, inlined)
+    p, fp, tiles, learning, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out
+):
+    """The loop behind :func:`learn` (``learning``) and :func:`execute`. ``tiles`` and ``learning`` are constants
+    of each compiled copy, so the tile-coding learner carries neither the dense-feature branch nor the policies'."""
     n_cells = int(p[N_Z]) * int(p[N_V])
     z_min, z_max, v_min, v_max, dt = p[Z_MIN], p[Z_MAX], p[V_MIN], p[V_MAX], p[DT]
     scale_z, scale_v, n_z, n_v = p[SCALE_Z], p[SCALE_V], int(p[N_Z]), int(p[N_V])
@@ -368,25 +389,31 @@ def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, st
     target_z, crash_reward = int(p[TARGET_Z]), p[CRASH_REWARD]
     target_z_m = z_min + (target_z + 0.5) * (z_max - z_min) / n_z
     max_active = int(fp[F_MAX_ACTIVE])
-    tiles_f, tiles_i = _unpack_tiles(fp)
+    tilings = _unpack_tiles(fp)
     t_z0, t_v0, t_sz, t_sv = fp[T_Z_MIN], fp[T_V_MIN], fp[T_SCALE_Z], fp[T_SCALE_V]
-    idx = np.empty(max_active, dtype=np.int64)
+    idx = np.empty(max_active, dtype=np.uint64)
     val = np.empty(max_active)
-    idx1 = np.empty(max_active, dtype=np.int64)
+    idx1 = np.empty(max_active, dtype=np.uint64)
     val1 = np.empty(max_active)
+    # θ, W and the counts as flat views, entry (k, a) at 2k + a: a constant stride, where the row length of a 2-d
+    # index is a run-time number to multiply by.
+    theta_w, sa_w, counts_w = theta.reshape(-1), reward.sa.reshape(-1), out.counts.reshape(-1)
+    z_next, v_next, left_next = np.empty(2), np.empty(2), np.empty(2, dtype=np.bool_)
     member_actions = np.zeros(max(policy.thetas.shape[0], 1), dtype=np.int64)
     z_bin_of = np.empty(n_cells, dtype=np.int64)  # a table, not an integer division per step
     for cell in range(n_cells):
         z_bin_of[cell] = cell // n_v
-    learning = theta.shape[0] > 0
     record = out.states.shape[0] > 0
+    # With 2^k tiles per state, dividing by ‖ψ‖² is multiplying by its reciprocal 2^−k, exactly (both round the same
+    # real number) and without a division's latency on the chain from one step's update to the next's.
+    exact_inverse = (max_active & (max_active - 1)) == 0
+    inv_norm2 = 1.0 / max_active
     for i in range(starts.shape[0]):
         s = starts[i]
         z, v = place_in_state(p, s, rng)
         if tiles:
-            _tiles((z - t_z0) * t_sz, (v - t_v0) * t_sv, tiles_f, tiles_i, idx)
+            _tiles((z - t_z0) * t_sz, (v - t_v0) * t_sv, tilings, idx)
             val[:] = 1.0
-            val1[:] = 1.0
             n, norm2 = max_active, float(max_active)
         else:
             n, norm2 = active_features(fp, z, v, idx, val)
@@ -399,6 +426,12 @@ def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, st
         crossings = 0
         total = 0.0
         for t in range(horizon):
+            # The next state under either action, integrated before the action is chosen: the choice is a branch
+            # the processor mispredicts about every other step (the greedy action changes that often), and what
+            # follows a misprediction then need not wait for the integration too. The same arithmetic, the same
+            # floats.
+            z_next[0], v_next[0], left_next[0] = _integrate(acc0, slope0, dt, z_min, z_max, v_min, v_max, z, v)
+            z_next[1], v_next[1], left_next[1] = _integrate(acc1, slope1, dt, z_min, z_max, v_min, v_max, z, v)
             if explores(epsilon, rng):
                 a = uniform_int(rng.random(), 2)
             elif learning:
@@ -412,35 +445,19 @@ def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, st
                 a = _greedy(m0, m1, rng)
             else:
                 a = _pd_action(policy.pd, z, v)
-            r_sa = 0.0
-            if tiles and learning:  # R(s, a) = Σ_k W[k, a] over the active tiles, in the counts' pass
-                r_sa = reward.sa[idx[0], a]
-                out.counts[idx[0], a] += discount
-                for k in range(1, n):
-                    r_sa += reward.sa[idx[k], a]
-                    out.counts[idx[k], a] += discount
-            elif tiles:
-                for k in range(n):
-                    out.counts[idx[k], a] += discount
-            else:
-                for k in range(n):
-                    out.counts[idx[k], a] += discount * val[k]
-            discount *= gamma
             tracking += abs(target_z - z_bin_of[s])
             tracking_m += abs(target_z_m - z)
             if record:
                 out.observations[i, t, 0] = z
                 out.observations[i, t, 1] = v
-            z1, v1, left = _integrate(
-                acc1 if a == 1 else acc0, slope1 if a == 1 else slope0, dt, z_min, z_max, v_min, v_max, z, v
-            )
+            left = left_next[a]
             if left:
                 crossings += 1
                 s1 = uniform_int(rng.random(), n_cells)
                 z, v = place_in_state(p, s1, rng)
                 env_reward = crash_reward
             else:
-                z, v = z1, v1
+                z, v = z_next[a], v_next[a]
                 s1 = _observe(z_min, scale_z, n_z, v_min, scale_v, n_v, z, v)
                 env_reward = -float(abs(target_z - z_bin_of[s1]))
             total += env_reward
@@ -449,46 +466,76 @@ def _rollouts(p, fp, tiles, starts, horizon, gamma, theta, epsilon, schedule, st
                 out.actions[i, t] = a
                 out.rewards[i, t] = env_reward
             if tiles:
-                _tiles((z - t_z0) * t_sz, (v - t_v0) * t_sv, tiles_f, tiles_i, idx1)
-                n1, norm2_1 = n, norm2
+                # One pass over the tilings: the counts and R(s, a) = Σ_k W[k, a] at s's tiles, s''s tiles and
+                # Q(s', ·) before the update. Each sum starts from −0.0, which adds to any w as w itself: a sum is
+                # its first term, signed zero included, as in _dot. The pass only reads θ and W and writes one
+                # count per tiling, so interleaving the tilings' work changes no number.
+                x, y = (z - t_z0) * t_sz, (v - t_v0) * t_sv
+                r_sa = next0 = next1 = -0.0
+                ua = np.uint64(a)
+                for j in range(n):
+                    k = idx[j]
+                    counts_w[k + k + ua] += discount
+                    k1 = _tile(tilings[j], x, y)
+                    idx1[j] = k1
+                    if learning:
+                        r_sa += sa_w[k + k + ua]
+                        next0 += theta_w[k1 + k1]
+                        next1 += theta_w[k1 + k1 + ONE]
+                if learning:
+                    r = r_sa + (reward.crash if left else reward.next_cell[s1])
+                    steps += 1
+                    alpha = eq8_step_size(steps, schedule)
+                    target = r + gamma * max(next0, next1)
+                    delta = alpha * (target - (q1 if a == 1 else q0))
+                    step = delta * inv_norm2 if exact_inverse else delta / norm2
+                    for j in range(n):
+                        theta_w[idx[j] + idx[j] + ua] += step
+                # Copied, not swapped: rebinding array variables costs reference-count updates on every step. The
+                # tiles s' shares with s are counted on the way, in a loop the compiler vectorises.
+                shared = 0
+                for j in range(n):
+                    shared += idx[j] == idx1[j]
+                    idx[j] = idx1[j]
+                if learning:
+                    # Q(s', ·) for the next step: the update moved Q(s', a) by step·ψ(s)ᵀψ(s'), ψ(s)ᵀψ(s') the
+                    # number of shared tiles (a float sum of ones is that count exactly).
+                    if shared != 0:
+                        if a == 1:
+                            next1 += step * float(shared)
+                        else:
+                            next0 += step * float(shared)
+                    q0, q1 = next0, next1
             else:
+                for k in range(n):
+                    out.counts[idx[k], a] += discount * val[k]
                 n1, norm2_1 = active_features(fp, z, v, idx1, val1)
-            if learning:
-                if not tiles:
-                    r_sa = _dot(reward.sa, idx, val, n, a)
-                r = r_sa + (reward.crash if left else reward.next_cell[s1])
-                steps += 1
-                alpha = eq8_step_size(steps, schedule)
-                next0, next1 = _dot2(theta, idx1, val1, n1, tiles)
-                target = r + gamma * max(next0, next1)
-                step = alpha * (target - (q1 if a == 1 else q0)) / norm2
-                overlap = 0.0
-                # Feature k of s and of s' come from the same tiling (or are the same RBF): they share a weight
-                # exactly when their indices agree.
-                if tiles:
-                    for k in range(n):
-                        theta[idx[k], a] += step
-                        overlap += 1.0 if idx[k] == idx1[k] else 0.0
-                else:
+                if learning:
+                    r = _dot(reward.sa, idx, val, n, a) + (reward.crash if left else reward.next_cell[s1])
+                    steps += 1
+                    alpha = eq8_step_size(steps, schedule)
+                    next0, next1 = _dot2(theta, idx1, val1, n1, tiles)
+                    target = r + gamma * max(next0, next1)
+                    step = alpha * (target - (q1 if a == 1 else q0)) / norm2
+                    overlap = 0.0
                     for k in range(n):
                         theta[idx[k], a] += step * val[k]
+                        # Feature k of s and of s' are the same RBF: they share a weight when their indices agree.
                         if idx[k] == idx1[k]:
                             overlap += val[k] * val1[k]
-                # Q(s', ·) for the next step: the update moved Q(s', a) by step·ψ(s)ᵀψ(s') and nothing else.
-                if overlap != 0.0:
-                    if a == 1:
-                        next1 += step * overlap
-                    else:
-                        next0 += step * overlap
-                q0, q1 = next0, next1
-            s = s1
-            n, norm2 = n1, norm2_1
-            # Copied, not swapped: rebinding array variables costs reference-count updates on every step.
-            for k in range(n):
-                idx[k] = idx1[k]
-            if not tiles:  # tile values stay 1
+                    # Q(s', ·) for the next step: the update moved Q(s', a) by step·ψ(s)ᵀψ(s') and nothing else.
+                    if overlap != 0.0:
+                        if a == 1:
+                            next1 += step * overlap
+                        else:
+                            next0 += step * overlap
+                    q0, q1 = next0, next1
+                n, norm2 = n1, norm2_1
                 for k in range(n):
+                    idx[k] = idx1[k]
                     val[k] = val1[k]
+            discount *= gamma
+            s = s1
         out.tracking[i] = tracking
         out.tracking_m[i] = tracking_m
         out.crossings[i] = crossings
@@ -511,19 +558,25 @@ def no_policy() -> ExecPolicy:
 @njit(cache=True, nogil=True)
 def learn(p, fp, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out):
     """Semi-gradient ε-greedy Q-learning along one trajectory per start cell, updating ``theta`` in place.
+    ``theta``, ``reward.sa`` and ``out.counts`` are C-contiguous (the loop reads them as flat arrays).
 
     It bootstraps through resets and the horizon cut, as the tabular kernel (SEED-NOTES 5, 9). ``steps`` is the
     learner's step count before the call (the t of eq. 8); the new count is returned. ``policy`` is unused
     (:func:`no_policy`), passed so that both entry points compile one loop.
     """
     if fp[F_KIND] == KIND_TILES:
-        return _rollouts(p, fp, True, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out)
-    return _rollouts(p, fp, False, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out)
+        return _rollouts(
+            p, fp, True, True, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out
+        )
+    return _rollouts(
+        p, fp, False, True, starts, horizon, gamma, theta, epsilon, schedule, steps, reward, policy, rng, out
+    )
 
 
 @njit(cache=True, nogil=True)
 def execute(p, fp, starts, horizon, gamma, policy, epsilon, rng, out):
-    """Execute ``policy`` from every start cell, with probability ``epsilon`` of a uniformly random action."""
+    """Execute ``policy`` from every start cell, with probability ``epsilon`` of a uniformly random action.
+    ``out.counts`` is C-contiguous (the loop reads it as a flat array)."""
     no_theta = np.zeros((0, 2))
     unused = Schedule(np.zeros(0), 0.0, 1.0, 0.0)
     tiles = fp[F_KIND] == KIND_TILES
@@ -531,6 +584,7 @@ def execute(p, fp, starts, horizon, gamma, policy, epsilon, rng, out):
         p,
         fp,
         tiles,
+        False,
         starts,
         horizon,
         gamma,
