@@ -6,7 +6,7 @@ Each run is ``salrl reproduce STUDY --out <fresh temporary folder>`` in its own 
 command's last line gives each study's and the report's seconds; the wall time of the whole command and of a
 refused one (``salrl reproduce --seeds 0``: start-up only) are measured here. Peak memory is the largest sum of
 the proportional set sizes of the command and all its processes (the workers: shared library pages counted once
-over all of them), sampled every 20 ms from /proc (Linux).
+over all of them), sampled every 50 ms from /proc (Linux) in one more run, which is not timed.
 ``--cold`` empties numba's compile cache before each run (the first run after installing). Medians over the
 runs are printed; run it on an otherwise idle machine.
 """
@@ -60,8 +60,9 @@ def _tree_memory(root: int) -> int:
     return total
 
 
-def _run(argv: list[str], env: dict[str, str]) -> tuple[float, int, str]:
-    """Wall seconds, peak tree memory (bytes) and the last output line of one command."""
+def _run(argv: list[str], env: dict[str, str], sample_memory: bool = False) -> tuple[float, int, str]:
+    """Wall seconds, peak tree memory (bytes; 0 unless ``sample_memory``) and the last output line of one command.
+    Reading every process's memory map costs CPU, so a timed run is not sampled."""
     started = time.perf_counter()
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     peak = 0
@@ -69,9 +70,9 @@ def _run(argv: list[str], env: dict[str, str]) -> tuple[float, int, str]:
 
     def sample() -> None:
         nonlocal peak
-        while not done.is_set():
+        while sample_memory and not done.is_set():
             peak = max(peak, _tree_memory(proc.pid))
-            done.wait(0.02)
+            done.wait(0.05)
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
@@ -119,19 +120,23 @@ def main() -> None:
             wall, peak, line = _run([*salrl, "reproduce", args.study, "--out", str(out / "results")], env)
         finally:
             shutil.rmtree(out, ignore_errors=True)
-        records.append({"start_up_s": start_up, "wall_s": wall, "peak_mib": peak / 2**20, **_phases(line)})
+        records.append({"start_up_s": start_up, "wall_s": wall, **_phases(line)})
+    out = Path(tempfile.mkdtemp(prefix="salrl-bench-"))
+    try:  # one more run, for its memory only
+        _, peak, _ = _run([*salrl, "reproduce", args.study, "--out", str(out / "results")], env, sample_memory=True)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
     keys = list(records[0])
     median = {k: statistics.median(r[k] for r in records) for k in keys}
-    result = {"study": args.study, "cold": args.cold, "runs": records, "median": median,
+    result = {"study": args.study, "cold": args.cold, "runs": records, "median": median, "peak_mib": peak / 2**20,
               "load_average": list(os.getloadavg()), "cpus": os.cpu_count()}  # fmt: skip
     if args.json:
         print(json.dumps(result, indent=2))
         return
     print(f"salrl reproduce {args.study} ({'cold' if args.cold else 'warm'} numba cache), median of {args.runs} runs")
     for key in keys:
-        unit = "MiB" if key.endswith("mib") else "s"
-        print(f"  {key.removesuffix('_s').removesuffix('_mib'):12s} {median[key]:8.1f} {unit}   "
-              + "  ".join(f"{r[key]:.1f}" for r in records))  # fmt: skip
+        print(f"  {key.removesuffix('_s'):12s} {median[key]:8.1f} s   " + "  ".join(f"{r[key]:.1f}" for r in records))
+    print(f"  peak memory  {peak / 2**20:8.0f} MiB (one more run, sampled every 50 ms)")
     print(f"  load average at the end {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
 
 

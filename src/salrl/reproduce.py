@@ -151,8 +151,8 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
     summary = ReproduceSummary(out=options.out)
     runner = {"workers": options.workers, "backend": options.backend, "scheduler": options.scheduler,
               "force": options.force, "progress": options.progress}  # fmt: skip
-    # One pool for every study (and every robustness reading) and for the report's figures: its workers import
-    # salrl and load the compiled kernels once, not once per study.
+    # One pool for every study (and every robustness reading): its workers import salrl and load the compiled
+    # kernels once, not once per study. It stops before the report, whose one drawing helper takes its place.
     with warm_workers(options.workers) if options.backend == "local" else nullcontext():
         for name in options.studies:
             study = STUDIES[name]
@@ -160,19 +160,21 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
             started = time.perf_counter()
             study.run(configs[name], options.out / name, seeds, options.base_seed, **runner)
             summary.seconds[name] = time.perf_counter() - started
-        started = time.perf_counter()
-        # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
-        # command never pays for them, and the report's time includes them.
-        from salrl.reporting.report import write_index, write_study_report  # noqa: PLC0415
-        from salrl.reporting.studies import REPORTERS, report_order  # noqa: PLC0415
+    started = time.perf_counter()
+    # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
+    # command never pays for them, and the report's time includes them.
+    from salrl.reporting.figures import drawing_helper  # noqa: PLC0415
+    from salrl.reporting.report import write_index, write_study_report  # noqa: PLC0415
+    from salrl.reporting.studies import REPORTERS, report_order  # noqa: PLC0415
 
+    with drawing_helper(options.workers > 1):
         for name in report_order(options.studies):
             rng = np.random.default_rng(derive_seed(options.base_seed, "report", name))
             report = REPORTERS[name](options.out / name, rng, workers=options.workers)
             write_study_report(options.out / name, report)
             summary.reports.append(report)
-        summary.report = write_index(options.out, _present_reports(options.out, summary.reports))
-        summary.seconds["report"] = time.perf_counter() - started
+    summary.report = write_index(options.out, _present_reports(options.out, summary.reports))
+    summary.seconds["report"] = time.perf_counter() - started
     return summary
 
 

@@ -190,10 +190,10 @@ def test_figures(quick, tmp_path):
     for p in paths:
         head = p.read_bytes()[:8]
         assert head.startswith(b"\x89PNG") if p.suffix == ".png" else b"<?xml" in p.read_bytes()[:100]
-    # Drawn by the warm workers and the parent (salrl reproduce): the same files, in the same order.
-    from salrl.experiments.runner import warm_workers  # noqa: PLC0415
+    # Drawn by the report's helper and the parent (salrl reproduce): the same files, in the same order.
+    from salrl.reporting.figures import drawing_helper  # noqa: PLC0415
 
-    with warm_workers(2):
+    with drawing_helper():
         shared = write_corridor_figures(result, tmp_path / "shared", np.random.default_rng(0), workers=2)
     assert [p.name for p in shared] == [p.name for p in paths]
     assert all(a.read_bytes() == b.read_bytes() for a, b in zip(paths, shared, strict=True))

@@ -85,15 +85,15 @@ def test_a_helper_process_draws_the_same_bytes(run_dir, tmp_path):
         assert path.read_bytes() == (run_dir / "figures" / path.name).read_bytes(), path.name
 
 
-def test_warm_workers_draw_the_same_bytes(run_dir, tmp_path):
-    """Inside a warm_workers block (salrl reproduce) every figure is a task of the warm pool and the parent takes
-    the last ones; every file still equals the one-process run's, in the same order."""
-    from salrl.experiments.runner import warm_workers  # noqa: PLC0415
+def test_the_report_helper_draws_the_same_bytes(run_dir, tmp_path):
+    """Inside a drawing_helper block (salrl reproduce's report) every figure is a task of the helper and the parent
+    takes the last ones; every file still equals the one-process run's, in the same order."""
+    from salrl.reporting.figures import drawing_helper  # noqa: PLC0415
 
     for name in ("results.parquet", "manifest.json", "traces.npz"):
         shutil.copy(run_dir / name, tmp_path / name)
     _, figures_rng = np.random.default_rng(1).spawn(2)
-    with warm_workers(2):
+    with drawing_helper():
         paths = write_figures(tmp_path, figures_rng, workers=2)
     assert [p.name for p in paths] == [f"{s}.{e}" for s in EXPECTED for e in ("png", "svg")]
     for path in paths:

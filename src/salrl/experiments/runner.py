@@ -81,7 +81,6 @@ __all__ = [
     "load_unit_arrays",
     "remove_run_folder",
     "run_units",
-    "warm_pool",
     "warm_workers",
 ]
 
@@ -577,16 +576,6 @@ class _WarmPool:
 
 
 _WARM: list[_WarmPool] = []
-
-
-def warm_pool() -> Any:
-    """The process pool of the innermost :func:`warm_workers` block of more than one worker (started if it has
-    not yet been), or None outside such a block: for work besides units that should run on the same warm
-    workers (the report's figures, :func:`salrl.reporting.figures.draw_shared`). A Ctrl-C that leaves the block
-    stops it."""
-    if not _WARM or _WARM[-1].workers < 2:
-        return None
-    return _WARM[-1].get()
 
 
 @contextmanager

@@ -17,7 +17,8 @@ import hashlib
 import io
 import json
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from functools import cache, partial
 from pathlib import Path
 from typing import Any, TypeVar
@@ -41,6 +42,7 @@ __all__ = [
     "METHOD_COLOURS",
     "METHOD_LABELS",
     "draw_shared",
+    "drawing_helper",
     "figure_key",
     "reuse_or_draw",
     "write_figures",
@@ -503,38 +505,67 @@ def _draw_figures(out_dir: Path, root: int, selected: Sequence[tuple[int, str]])
 _HELPER_START = 2
 """A helper process's start-up (an interpreter importing matplotlib and the data, ≈ 1.7 s) in figures' worth."""
 
+_HELPERS: list[Any] = []
+"""The pool of the innermost :func:`drawing_helper` block (None while it has not been needed yet)."""
+
+
+@contextmanager
+def drawing_helper(enabled: bool = True) -> Iterator[None]:
+    """Every :func:`draw_shared` inside the block draws with one helper process, started on first use and kept
+    for the block (``salrl reproduce`` wraps its whole report in one: the helper starts once, not once per
+    study). One helper, not one per worker: two processes keep both of the machine's cores busy, and every
+    process that draws holds matplotlib and the figures' data (about 70 MiB more). ``enabled=False``
+    (``--workers 1``) draws in this process only. Ctrl-C and errors stop the helper at once."""
+    if not enabled:
+        yield
+        return
+    from salrl.processes import stop_pool  # noqa: PLC0415
+
+    _HELPERS.append(None)
+    try:
+        yield
+    except BaseException:
+        if _HELPERS[-1] is not None:
+            stop_pool(_HELPERS[-1])
+            _HELPERS[-1] = None
+        raise
+    finally:
+        pool = _HELPERS.pop()
+        if pool is not None:
+            pool.shutdown(wait=True)
+
 
 def draw_shared(draw: Callable[[Sequence[T]], list[Path]], items: Sequence[T], workers: int) -> list[Path]:
-    """``draw(items)`` spread over processes when ``workers`` > 1; the paths in the order of ``items``.
+    """``draw(items)``, shared with a helper process when ``workers`` > 1; the paths in the order of ``items``.
 
-    Figures are drawn on one core each (matplotlib is single-threaded). Inside a
-    :func:`~salrl.experiments.runner.warm_workers` block (``salrl reproduce``), every item is one task on its warm
-    workers, and the parent draws too: it takes the items from the end for as long as they are still waiting,
-    so nobody idles while a figure is left. Outside one, a single helper process draws the tail of ``items``
-    (``(len(items) − 2) // 2`` of them, for its start-up) while the parent draws the rest. ``draw`` must be
-    picklable (a module-level function, or a ``functools.partial`` of one) and its output must not depend on
-    which process runs it. Ctrl-C and errors stop the helpers at once.
+    Figures are drawn on one core each (matplotlib is single-threaded). Inside a :func:`drawing_helper` block,
+    every item is one task of its helper and this process draws too, taking the items from the end for as long
+    as they are still waiting: neither idles while a figure is left, and the helper's start-up is paid once
+    for the block. Outside one, a helper started for this call draws the tail of ``items`` (``(len(items) −
+    2) // 2`` of them, for its start-up) while this process draws the rest. ``draw`` must be picklable (a
+    module-level function, or a ``functools.partial`` of one) and its output must not depend on which process
+    runs it. Ctrl-C and errors stop the helper at once (:func:`salrl.processes.stop_pool`).
     """
     if workers < 2 or len(items) < 2:
         return draw(items)
-    from salrl.experiments.runner import warm_pool  # noqa: PLC0415
     from salrl.processes import interrupts_deferred, spawn_pool, stop_pool  # noqa: PLC0415
 
-    pool = warm_pool()
-    if pool is not None:
-        with interrupts_deferred():  # submit() may start the workers
-            futures = [pool.submit(draw, [item]) for item in items]
+    if _HELPERS:
+        if _HELPERS[-1] is None:
+            _HELPERS[-1] = spawn_pool(1)
+        with interrupts_deferred():  # submit() may start the helper
+            futures = [_HELPERS[-1].submit(draw, [item]) for item in items]
         try:
             drawn: dict[int, list[Path]] = {}
             for k in reversed(range(len(items))):
-                if not futures[k].cancel():  # a worker has it: every earlier item is taken too
+                if not futures[k].cancel():  # the helper has it: every earlier item is taken too
                     break
                 drawn[k] = draw([items[k]])
             return [path for k, future in enumerate(futures) for path in (drawn[k] if k in drawn else future.result())]
         except BaseException:
             for future in futures:
                 future.cancel()
-            raise  # a Ctrl-C leaving the warm block stops its workers
+            raise  # drawing_helper stops the helper
     share = (len(items) - _HELPER_START) // 2
     if share <= 0:
         return draw(items)
