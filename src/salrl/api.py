@@ -77,6 +77,9 @@ POLICY_VERSION = 2
 and a linear policy as version 2."""
 _MAX_MEMBERS = 100_000
 """Members a linear policy file may hold (a vote over every AL/SAL iteration has iterations + 1)."""
+_MAX_POLICY_ENTRIES = 2**25
+"""Entries (members or cells × state features × actions) a linear policy file may make its reader allocate: 256 MiB
+of float64 at most (the default vote of 21 members holds 87,318)."""
 MEASURES = ("tracking", "tracking+crash", "return")
 """User-facing measure names (CLARIFICATIONS item 4)."""
 QUADROTOR_ID = "salrl/Quadrotor1D-v0"
@@ -186,7 +189,10 @@ def load_policy(path: str | os.PathLike[str]) -> SavedPolicy:
         return SavedPolicy(policy, env_id, env_config, meta)
     if kind != "linear" or meta["version"] < 2:
         raise FormatError(f"{path}: unknown policy kind {kind!r} (salrl-policy version {meta['version']})")
-    return SavedPolicy(policy, env_id, env_config, meta, _load_linear(path, meta, members, env_config))
+    linear = _load_linear(path, meta, members, env_config)
+    # The table is the members' own action at every anchor, not the file's copy of it: one policy, whichever way
+    # it is read (a copy that disagrees would give another policy on the tabular quadrotor).
+    return SavedPolicy(Policy.from_actions(linear.actions, linear.n_actions), env_id, env_config, meta, linear)
 
 
 def _load_linear(
@@ -199,13 +205,22 @@ def _load_linear(
     try:
         features = features_from_spec(meta.get("features"))
         config = QuadrotorConfig.from_dict(env_config)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise FormatError(f"{path}: {' '.join(str(exc).split())}") from None
     n_members = meta.get("n_members")
     if isinstance(n_members, bool) or not isinstance(n_members, int) or not 1 <= n_members <= _MAX_MEMBERS:
         raise FormatError(f"{path}: meta n_members must be an integer in [1, {_MAX_MEMBERS}], got {n_members!r}")
     if meta["n_states"] != config.n_states:
         raise FormatError(f"{path}: {meta['n_states']} states, but its env_config has {config.n_states} cells")
+    if meta["n_actions"] != features.n_actions:
+        raise FormatError(f"{path}: meta n_actions is {meta['n_actions']}, its features' {features.n_actions}")
+    # What reading it allocates (the members' tables; ψ at every cell's anchor), bounded before anything is read:
+    # a small file of zeros can claim gigabytes.
+    if max(n_members, config.n_states) * features.n_basis * features.n_actions > _MAX_POLICY_ENTRIES:
+        raise FormatError(
+            f"{path}: {n_members} members of {features.n_basis} state features over {config.n_states} cells is "
+            f"more than a policy file may hold ({_MAX_POLICY_ENTRIES} entries)"
+        )
     expected = {
         "thetas": (n_members, features.n_basis, features.n_actions),
         "biases": (n_members, config.n_states, features.n_actions),
@@ -221,7 +236,10 @@ def _load_linear(
     if not all(np.isfinite(a).all() for a in arrays.values()) or np.any(arrays["weights"] < 0.0):
         raise FormatError(f"{path}: a linear policy's arrays must be finite and its weights non-negative")
     z, v = config.bin_centres()
-    return LinearPolicy(arrays["thetas"], arrays["biases"], arrays["weights"], features, np.stack([z, v], axis=1))
+    try:
+        return LinearPolicy(arrays["thetas"], arrays["biases"], arrays["weights"], features, np.stack([z, v], axis=1))
+    except ValueError as exc:
+        raise FormatError(f"{path}: {exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------- engines and measures

@@ -149,6 +149,13 @@ def test_linear_policy_round_trip(tmp_path: Path, features):
     assert evaluate(saved).performance == evaluate(policy, CONTINUOUS_ENV_ID).performance
 
 
+def test_the_table_of_a_linear_file_is_its_members_own(tmp_path: Path):
+    policy = _vote(TileCoding.for_config(CONFIG))
+    path = save_policy(tmp_path / "p.npz", policy, env_id=CONTINUOUS_ENV_ID, env_config=CONFIG.to_dict())
+    saved = load_policy(_rewrite(path, actions=1 - policy.actions))  # a copy that disagrees is not believed
+    np.testing.assert_array_equal(saved.actions, policy.actions)
+
+
 def test_a_table_is_still_written_as_version_1(tmp_path: Path):
     path = save_policy(tmp_path / "t.npz", np.zeros(231, dtype=np.int64), env_id="salrl/Quadrotor1D-v0",
                        env_config=CONFIG.to_dict(), n_actions=2)  # fmt: skip
@@ -178,6 +185,12 @@ def _rewrite(path: Path, **changes) -> Path:
     ({"features": {"kind": "cubes"}}, "kind 'tiles' or 'rbf'"),
     ({"kind": "forest"}, "unknown policy kind"),
     ({"version": 1}, "unknown policy kind"),
+    ({"n_actions": 5}, "n_actions is 5"),
+    # A few KB that would make the reader allocate gigabytes (ψ of 231 cells × a million tiles).
+    ({"features": TileCoding(n_z=31, n_v=31, offsets=np.zeros((1024, 2))).spec()}, "more than a policy file may hold"),
+    ({"features": TileCoding.for_config(CONFIG).spec() | {"offsets": [[10**400, 0.0]]}}, "too large for a float"),
+    ({"features": RBFFeatures.for_config(CONFIG).spec() | {"width": 1e-320}}, "width must be a number in"),
+    ({"features": TileCoding.for_config(CONFIG).spec() | {"z_range": [0.0, 5e-324]}}, "apart"),
 ])  # fmt: skip
 def test_a_bad_linear_policy_file_is_refused(tmp_path: Path, changes, message):
     path = save_policy(tmp_path / "p.npz", _vote(TileCoding.for_config(CONFIG)), env_id=CONTINUOUS_ENV_ID,

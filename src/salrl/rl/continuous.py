@@ -18,6 +18,7 @@ features are the special case ψ(s) = e_cell(s); :func:`TileCoding.grid` with on
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -248,6 +249,16 @@ _SPEC_KEYS = {
 def features_from_spec(spec: object) -> StateFeatures:
     """The features a :meth:`StateFeatures.spec` describes, every value checked (the spec may come from a file,
     and the compiled kernels index arrays with what it holds): ``ValueError`` for anything else."""
+    try:
+        features = _features_from_spec(spec)
+    except OverflowError:  # a JSON integer too large for a float
+        raise ValueError("a feature spec holds a number too large for a float") from None
+    if not np.all(np.isfinite(features.params)):
+        raise ValueError("the feature spec's tile widths or RBF widths are too small or too large to compute with")
+    return features
+
+
+def _features_from_spec(spec: object) -> StateFeatures:
     if not isinstance(spec, Mapping) or spec.get("kind") not in _SPEC_KEYS:
         raise ValueError(f"a feature spec is an object with kind 'tiles' or 'rbf', got {spec!r:.80}")
     kind = str(spec["kind"])
@@ -260,23 +271,30 @@ def features_from_spec(spec: object) -> StateFeatures:
             raise ValueError(f"feature spec {name} must be an integer in [{low}, {high}], got {value!r}")
         return value
 
+    def number(value: object) -> float | None:
+        return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
     def span(name: str) -> tuple[float, float]:
         value = spec[name]
-        if (not isinstance(value, (list, tuple)) or len(value) != 2
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
-                or not (np.isfinite(value).all() and value[0] < value[1])):  # fmt: skip
-            raise ValueError(f"feature spec {name} must be two finite numbers, low < high, got {value!r}")
-        return float(value[0]), float(value[1])
+        ends = [number(x) for x in value] if isinstance(value, (list, tuple)) and len(value) == 2 else []
+        lo, hi = (ends[0], ends[1]) if len(ends) == 2 and ends[0] is not None and ends[1] is not None else (0.0, 0.0)
+        if not (math.isfinite(lo) and math.isfinite(hi) and _MIN_SPAN <= hi - lo <= _MAX_SPAN):
+            raise ValueError(
+                f"feature spec {name} must be two finite numbers, low < high, {_MIN_SPAN:g} to {_MAX_SPAN:g} apart, "
+                f"got {value!r:.80}"
+            )
+        return lo, hi
 
     ranges = span("z_range"), span("v_range")
     n_z, n_v = integer("n_z", 1, _MAX_TILES), integer("n_v", 1, _MAX_TILES)
     n_actions = integer("n_actions", 2, 2)
     if kind == "rbf":
-        width = spec["width"]
-        if isinstance(width, bool) or not isinstance(width, (int, float)):
-            raise ValueError(f"feature spec width must be a number, got {width!r}")
-        _check_basis(n_z * n_v)
-        return RBFFeatures(*ranges, n_z, n_v, float(width), n_actions=n_actions)
+        width = number(spec["width"])
+        if width is None or not 1e-6 <= width <= 1e6:
+            raise ValueError(f"feature spec width must be a number in [1e-6, 1e6] centre spacings, got {width!r}")
+        if n_z * n_v > _MAX_RBF:  # every RBF is active at every state: each step costs all of them
+            raise ValueError(f"the feature spec asks for {n_z * n_v} RBF centres, more than {_MAX_RBF}")
+        return RBFFeatures(*ranges, n_z, n_v, width, n_actions=n_actions)
     try:
         offsets = np.asarray(spec["offsets"], dtype=np.float64)
     except (TypeError, ValueError):
@@ -288,15 +306,18 @@ def features_from_spec(spec: object) -> StateFeatures:
 
 
 def _check_basis(n_basis: int) -> None:
-    if n_basis > _MAX_BASIS:
-        raise ValueError(f"the feature spec asks for about {n_basis} state features, more than {_MAX_BASIS}")
+    if n_basis > MAX_BASIS:
+        raise ValueError(f"the feature spec asks for about {n_basis} state features, more than {MAX_BASIS}")
 
 
 _MAX_TILES = 10_000
 """Tiles (or RBF centres) along one axis that a spec may ask for."""
 _MAX_TILINGS = 1024
-_MAX_BASIS = 2**22
-"""State features a spec may ask for in all (θ alone is then 64 MiB)."""
+MAX_BASIS = 2**20
+"""State features a spec may ask for in all (θ of one policy is then 16 MiB)."""
+_MAX_RBF = 10_000
+_MIN_SPAN, _MAX_SPAN = 1e-9, 1e9
+"""How far apart a range's ends may be (as :class:`~salrl.envs.quadrotor.QuadrotorConfig`'s ranges)."""
 
 
 @dataclass(frozen=True, eq=False)
