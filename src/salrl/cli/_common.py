@@ -41,6 +41,7 @@ __all__ = [
     "fail",
     "install_warning_format",
     "note",
+    "quadrotor_env",
     "run_guarded",
     "warn",
 ]
@@ -275,3 +276,18 @@ def remove_stale_temporaries(folder: Path) -> list[Path]:
                     (Path(root) / name).unlink()
                     removed.append(Path(root) / name)
     return removed
+
+
+QUADROTOR_ENVS = {"salrl/Quadrotor1D-v0": "quadrotor", "salrl/Quadrotor1DContinuous-v0": "quadrotor-continuous"}
+"""The Gymnasium id of each quadrotor a command's ``--env`` may name, and its short name."""
+
+
+def quadrotor_env(env: str) -> str | None:
+    """``--env`` (a short name or a Gymnasium id) as ``quadrotor`` or ``quadrotor-continuous``; None for anything
+    else, which each command refuses in its own words."""
+    from salrl.envs.registration import resolve_env_id  # noqa: PLC0415  (gymnasium loads only when a command runs)
+
+    try:
+        return QUADROTOR_ENVS.get(resolve_env_id(env))
+    except ValueError:
+        return None

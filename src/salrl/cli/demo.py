@@ -26,7 +26,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from salrl.cli._common import UserError, console, run_guarded, warn
+from salrl.cli._common import UserError, console, quadrotor_env, run_guarded, warn
 from salrl.settings import apply_overrides
 
 if TYPE_CHECKING:
@@ -256,18 +256,14 @@ def _generate(
     from salrl.data.io import save_dataset  # noqa: PLC0415
     from salrl.demos.pd import generate_demonstration, pd_controller  # noqa: PLC0415
     from salrl.envs.quadrotor import QuadrotorConfig, TrackingError  # noqa: PLC0415
-    from salrl.envs.registration import resolve_env_id  # noqa: PLC0415
     from salrl.seeding import check_seed  # noqa: PLC0415
 
     if trajectories < 1:
         raise UserError(f"--trajectories must be at least 1, got {trajectories}")
-    try:
-        env_id = resolve_env_id(env)
-    except ValueError:
-        env_id = env
-    if env_id not in (QUADROTOR_ID, CONTINUOUS_ID):
+    short = quadrotor_env(env)
+    if short is None:
         raise UserError(f"--env must be quadrotor or quadrotor-continuous, got {env!r}")
-    continuous = env_id == CONTINUOUS_ID
+    continuous = short == "quadrotor-continuous"
     if pd_on not in ("state", "bin-centre"):
         raise UserError(f"--pd-on must be state or bin-centre, got {pd_on!r}")
     if pd_on != "state" and not continuous:

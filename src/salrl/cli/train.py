@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import typer
 
-from salrl.cli._common import OutputFolder, UserError, check_out_path, console, fail, run_guarded
+from salrl.cli._common import OutputFolder, UserError, check_out_path, console, fail, quadrotor_env, run_guarded
 
 if TYPE_CHECKING:
     from salrl.al.history import IterationRecord
@@ -74,13 +74,12 @@ def train(
     """Check everything (method, seed, settings, sizes, demonstration, ``--out``), then run in the locked folder."""
     from salrl.cli._budget import check_budget, continuous_budget, parse_size, quadrotor_budget  # noqa: PLC0415
     from salrl.data.io import load_dataset  # noqa: PLC0415
-    from salrl.envs.registration import resolve_env_id  # noqa: PLC0415
     from salrl.seeding import check_seed  # noqa: PLC0415
     from salrl.settings import apply_overrides  # noqa: PLC0415
 
     if method not in METHOD_CHOICES:
         raise UserError(f"--method must be one of {', '.join(METHOD_CHOICES)}, got {method!r}")
-    env = _short_env(env, resolve_env_id)
+    env = _short_env(env)
     check_seed(seed, "--seed")
     if iterations is not None:
         if iterations < 0:
@@ -110,19 +109,15 @@ def train(
         return _train(method, demo, seed, out, quiet, config, engine, demonstration)
 
 
-def _short_env(env: str, resolve: Callable[[str], str]) -> str:
+def _short_env(env: str) -> str:
     """``--env`` as one of :data:`ENV_CHOICES` (a Gymnasium id of one of them is accepted too)."""
-    try:
-        env_id = resolve(env)
-    except ValueError:
-        env_id = env
-    ids = {"salrl/Quadrotor1D-v0": "quadrotor", "salrl/Quadrotor1DContinuous-v0": "quadrotor-continuous"}
-    if env_id not in ids:
+    short = quadrotor_env(env)
+    if short is None:
         raise UserError(
             f"--env {env!r} is not supported by 'salrl train' (choose {' or '.join(ENV_CHOICES)}); "
             "for your own environment use the Python API (docs/own-environment.md)"
         )
-    return ids[env_id]
+    return short
 
 
 def _config_class(env: str) -> Any:
@@ -273,9 +268,8 @@ def register(app: typer.Typer) -> None:
         """Run one SAL, AL or RL training run and save its per-iteration history and final policy."""
         if list_settings:
             from salrl.cli.reproduce import settings_lines  # noqa: PLC0415
-            from salrl.envs.registration import resolve_env_id  # noqa: PLC0415
 
-            short = run_guarded(_short_env, env, resolve_env_id)
+            short = run_guarded(_short_env, env)
             typer.echo("\n".join(settings_lines(_config_class(short), f"salrl train --env {short}")))
             return
         for name, value in (("--method", method), ("--out", out)):
