@@ -217,6 +217,13 @@ def _linear_policy(
     return setup
 
 
+def _tiles_spec(**changes: object) -> dict:
+    """The default tile coding's spec (:meth:`salrl.rl.continuous.TileCoding.spec`) with ``changes``."""
+    spec = {"kind": "tiles", "z_range": [-3.0, 3.0], "v_range": [-0.5, 0.5], "n_z": 21, "n_v": 11,
+            "offsets": [[0.0, 0.0]], "n_actions": 2}  # fmt: skip
+    return spec | changes
+
+
 T = ["train", "--method", "rl", "--out", "run", "--quiet"]
 TC = [*T, "--env", "quadrotor-continuous"]
 TS = ["train", "--method", "sal", "--out", "run", "--quiet"]
@@ -446,6 +453,18 @@ CASES: list[Case] = [
         ["evaluate", "--policy", "p.npz"],
         ("feature spec",),
         _linear_policy(features={"kind": "tiles", "n_z": -1}),
+    ),  # fmt: skip
+    Case(
+        "eval-linear-huge-claim",
+        ["evaluate", "--policy", "p.npz"],
+        ("more than a policy file may hold",),
+        _linear_policy(features=_tiles_spec(n_z=31, n_v=31, offsets=[[0.0, 0.0]] * 1024)),
+    ),  # fmt: skip
+    Case(
+        "eval-linear-bigint",
+        ["evaluate", "--policy", "p.npz"],
+        ("too large for a float",),
+        _linear_policy(features=_tiles_spec(offsets=[[10**400, 0.0]])),
     ),  # fmt: skip
     Case("eval-fifo", ["evaluate", "--policy", "pipe"], ("not a regular file",), _fifo("pipe")),
     Case("eval-loop", ["evaluate", "--policy", "loop"], ("symbolic links",), _loop("loop")),
