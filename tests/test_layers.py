@@ -28,7 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("methods",),
     ("experiments",),
     ("reporting",),
-    ("reproduce", "bench", "api", "interop"),
+    ("reproduce", "bench", "api", "interop", "_worker_image"),
     ("cli",),
 )
 """salrl's packages and top-level modules, lowest layer first (docs/architecture.md)."""

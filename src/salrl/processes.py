@@ -3,8 +3,11 @@
 A ``salrl`` command handles Ctrl-C in its parent process alone: it stops its workers and says in one line what
 was kept. Three things make that hold wherever the Ctrl-C lands:
 
-- :func:`spawn_pool` starts workers with ``spawn`` (clean interpreters; a forked child would inherit the
-  parent's threads' locks in whatever state they were in) that ignore SIGINT from their initializer on;
+- :func:`spawn_pool` starts workers that never inherit the parent's state (its threads' locks in whatever
+  state they were in): on Linux each is forked from a fork server, a clean single-threaded process started for
+  the purpose, which has imported :mod:`salrl._worker_image` (the modules and the compiled kernels a worker
+  needs) and ignores SIGINT; elsewhere each is a fresh ``spawn`` interpreter that ignores SIGINT from its
+  initializer on;
 - :func:`interrupts_deferred` holds a Ctrl-C that lands while a pool is starting its workers until they are
   all registered with the pool, so that :func:`stop_pool` reaches every one of them (interrupted half-way
   through handing a new worker its start-up data, the parent would leave that worker to die of an EOFError);
@@ -13,14 +16,28 @@ was kept. Three things make that hold wherever the Ctrl-C lands:
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing
+import multiprocessing.context
+import os
 import signal
+import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager, suppress
 
-__all__ = ["ignore_interrupts", "interrupts_deferred", "spawn_pool", "stop_pool"]
+__all__ = [
+    "ignore_interrupts",
+    "interrupts_deferred",
+    "spawn_pool",
+    "start_worker_image",
+    "stop_pool",
+    "stop_worker_image",
+]
+
+WORKER_IMAGE = "salrl._worker_image"
+"""The module the fork server imports before it forks a worker (Linux)."""
 
 
 @contextmanager
@@ -52,22 +69,89 @@ def ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def spawn_pool(max_workers: int, initializer: Callable[[], None] = ignore_interrupts) -> ProcessPoolExecutor:
-    """A process pool whose workers start with ``spawn``: clean interpreters, the same on Linux, macOS and
-    Windows. A forked child would inherit the parent's threads' locks (rich's refresh thread, numba's threading
-    layer, OpenMP/TBB pools) in whatever state they were in, which can deadlock or crash. Spawning costs one
-    interpreter start per worker, paid once per pool.
+def _context(image: bool = True) -> multiprocessing.context.BaseContext:
+    """The start method of a pool: ``forkserver`` on Linux (``image``), ``spawn`` elsewhere or without ``image``.
 
-    ``initializer`` (default :func:`ignore_interrupts`) must make the worker ignore SIGINT. Workers ignore it
-    only from their initializer on: a parent that ignored SIGINT while starting them (so that they would
-    inherit SIG_IGN) could lose a Ctrl-C meant for itself, delivered to one of its other threads at that
-    moment. A Ctrl-C that reaches the process group while a worker is still importing may therefore print that
-    worker's KeyboardInterrupt traceback; the parent still stops every worker and says what was kept.
+    A fork server is a process started (with ``spawn``) for one purpose: to fork workers. It runs no threads,
+    so what a worker inherits from it is a consistent image, never a lock held by a thread that does not exist in
+    the child; that is why it is safe where forking the parent (rich's refresh thread, Arrow's thread pools)
+    is not. Its image is :data:`WORKER_IMAGE`, imported once, so that a worker costs a fork instead of an
+    interpreter start, about 0.9 s of imports and 0.6 s of numba cache loading each. macOS and Windows keep
+    ``spawn``: macOS's system libraries are not fork-safe even from a single-threaded process, and Windows
+    cannot fork.
+    """
+    if not (image and sys.platform.startswith("linux")):
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    from multiprocessing import forkserver  # noqa: PLC0415
+
+    if getattr(forkserver._forkserver, "_forkserver_pid", None) is None:  # the preload only counts before it starts
+        context.set_forkserver_preload([WORKER_IMAGE])
+    return context
+
+
+def start_worker_image() -> None:
+    """Start the fork server now, so that it imports :data:`WORKER_IMAGE` while this process gets on with its own
+    start-up (``salrl reproduce`` calls it first thing): the first pool then finds its workers' image ready.
+    Returns at once; the server works in the background. Nothing happens off Linux (workers are spawned there)."""
+    if _context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver  # noqa: PLC0415
+
+    forkserver.ensure_running()
+    atexit.register(stop_worker_image)
+
+
+def stop_worker_image() -> None:
+    """End the fork server now, once no more workers are needed: its image (about 130 MiB) is then no longer
+    held for workers that will not come. Every worker it forked must have exited: a pool reads a forked worker's
+    end through its server, and takes the server's end for the worker's. A later pool starts a new server.
+    Also called at exit: on its own the server ends once this process has gone, but only after it has finished
+    importing its image, which a command refused early would otherwise leave running for a second or two."""
+    from multiprocessing import forkserver  # noqa: PLC0415
+
+    pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    if pid is None:
+        return
+    with suppress(OSError):
+        os.kill(pid, signal.SIGTERM)
+    with suppress(OSError):
+        forkserver._forkserver._stop()  # type: ignore[attr-defined]  # reaps it, forgets it: the next pool starts anew
+
+
+def _start_worker(environ: Mapping[str, str], initializer: Callable[[], None]) -> None:
+    """A worker's first call: the parent's environment as it is now (a forked worker would otherwise have the
+    fork server's, from when it started; multiprocessing already passes the working directory), then
+    ``initializer``."""
+    if os.environ != environ:
+        os.environ.clear()
+        os.environ.update(environ)
+    initializer()
+
+
+def spawn_pool(
+    max_workers: int, initializer: Callable[[], None] = ignore_interrupts, *, image: bool = True
+) -> ProcessPoolExecutor:
+    """A process pool of workers that inherit nothing from this process's threads (:func:`_context`): forked
+    from the fork server on Linux, spawned elsewhere or with ``image=False``. Either way a worker runs in this
+    process's current working directory and environment, then calls ``initializer``.
+
+    ``image=False`` is for a pool that does not compute units (the report's figure helper): its workers need
+    matplotlib, not the kernels, and a spawned one lets the fork server (and its image's memory) go once the
+    units are done (:func:`stop_worker_image`; a forked worker dies with its server).
+
+    ``initializer`` (default :func:`ignore_interrupts`) must make the worker ignore SIGINT. A forked worker
+    ignores it from its start (the server does); a spawned one only from its initializer on: a parent that
+    ignored SIGINT while starting them (so that they would inherit SIG_IGN) could lose a Ctrl-C meant for
+    itself, delivered to one of its other threads at that moment. A Ctrl-C that reaches the process group while
+    a spawned worker is still importing may therefore print that worker's KeyboardInterrupt traceback; the
+    parent still stops every worker and says what was kept.
     """
     return ProcessPoolExecutor(
         max_workers=max_workers,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=initializer,
+        mp_context=_context(image),
+        initializer=_start_worker,
+        initargs=(dict(os.environ), initializer),
     )
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from salrl.experiments.runner import warm_workers
 from salrl.experiments.studies import STUDIES, THESIS_STUDIES
+from salrl.processes import stop_worker_image
 from salrl.seeding import check_seed, derive_seed
 from salrl.settings import Config, apply_overrides
 
@@ -160,6 +161,7 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
             started = time.perf_counter()
             study.run(configs[name], options.out / name, seeds, options.base_seed, **runner)
             summary.seconds[name] = time.perf_counter() - started
+    stop_worker_image()  # every worker has exited: the image they were forked from goes too (its memory)
     started = time.perf_counter()
     # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
     # command never pays for them, and the report's time includes them.

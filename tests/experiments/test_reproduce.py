@@ -270,3 +270,22 @@ def test_list_settings_names_every_key_of_every_study():
     assert result.exit_code == 0, result.output
     for key in ("sal.buffer_size", "al.weight_method", "env.physics", "corridor.qlearning.epsilon", "corridor.n_runs"):
         assert key in result.output, key
+
+
+@pytest.mark.slow
+def test_what_follows_the_units_is_the_same_on_warm_workers_as_in_one_process(tmp_path: Path, quick_run: Path):
+    # quick_run did its post-unit work (advantage.json, the traces, the demonstrations' summary, the unavoidable
+    # states) on the two warm workers of salrl reproduce; here the same study runs it all in this process.
+    from salrl.settings import apply_overrides  # noqa: PLC0415
+
+    config = apply_overrides(QuadrotorExperimentConfig.quick(), [pair for pair in TINY if pair != "--set"])
+    run_quadrotor_study(tmp_path, config, 2, workers=1, progress=False)
+    assert (tmp_path / "advantage.json").read_bytes() == (quick_run / "advantage.json").read_bytes()
+    with np.load(tmp_path / "traces.npz") as one, np.load(quick_run / "traces.npz") as warm:
+        assert one.files == warm.files
+        for name in one.files:
+            np.testing.assert_array_equal(one[name], warm[name], err_msg=name)
+    one_manifest = json.loads((tmp_path / "manifest.json").read_text())
+    warm_manifest = json.loads((quick_run / "manifest.json").read_text())
+    for key in ("demonstrations", "unavoidable_initial_states", "units", "config"):
+        assert one_manifest[key] == warm_manifest[key], key

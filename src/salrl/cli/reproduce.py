@@ -249,6 +249,12 @@ def register(app: typer.Typer) -> None:
             return options
 
         options = run_guarded(prepare)
+        if options.workers > 1 and options.backend == "local":
+            from salrl.processes import start_worker_image  # noqa: PLC0415
+
+            # Only now that the options hold: a refused command starts no process. The workers' image is then
+            # imported in the background while this process takes its folder and looks for finished units.
+            start_worker_image()
 
         def go() -> Any:
             with OutputFolder(out):

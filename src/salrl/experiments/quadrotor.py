@@ -27,11 +27,12 @@ from salrl.envs.quadrotor import QuadrotorEngine
 from salrl.envs.quadrotor.traces import time_trace
 from salrl.experiments.config import BASELINES, DEMOS, METHODS, QuadrotorExperimentConfig
 from salrl.experiments.provenance import provenance, versions
-from salrl.experiments.runner import RunSummary, Unit, UnitResult, run_units
+from salrl.experiments.runner import RunSummary, Unit, UnitResult, load_unit_arrays, map_on_workers, run_units
 from salrl.rl.algorithms import QLearningRL
 from salrl.rl.baseline import run_q_learning_baseline
 from salrl.rl.evaluation import evaluate
 from salrl.rl.features import OneHotFeatures
+from salrl.rl.policies import Policy
 from salrl.sal.algorithm import run_sal
 from salrl.seeding import derive_seed
 from salrl.utils import atomic_write_bytes, atomic_write_npz
@@ -121,25 +122,14 @@ def _renamed(rows: pa.Table, method: str) -> pa.Table:
 
 def _traces(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, units: list[Unit]) -> Path:
     """Figures 3-4: z(t), ż(t) of the demonstrators and of seed 0's final AL-PFP and SAL policies."""
-    from salrl.experiments.runner import load_unit_arrays  # noqa: PLC0415
-    from salrl.rl.policies import Policy  # noqa: PLC0415
-
-    policies: dict[str, Policy] = {}
-    for name in DEMOS:
-        policies[f"demo-{name}"] = pd_controller(name, config.demo.pd_reading, config.demo.pd_tie_action).policy(
-            config.env
-        )
+    sources: list[tuple[str, str, Unit | None]] = [(f"demo-{name}", name, None) for name in DEMOS]
     for unit in units:
         if unit.seed_index == 0 and unit.method in ("al", "sal"):  # the thesis's Figures 3-4
-            unit_arrays = load_unit_arrays(out_dir, unit)
-            label = "al-pfp" if unit.method == "al" else "sal"
-            policies[f"{label}-{unit.demo}"] = Policy.from_actions(unit_arrays["pfp_policy"], 2)
+            sources.append((f"{'al-pfp' if unit.method == 'al' else 'sal'}-{unit.demo}", "", unit))
+    tasks = [(out_dir, config.to_dict(), base_seed, [source]) for source in sources]
     arrays: dict[str, np.ndarray] = {}
-    for label, policy in policies.items():
-        trace = time_trace(policy, config.trace_start_state, np.random.default_rng(base_seed), config.env)
-        arrays[f"{label}__t_s"], arrays[f"{label}__z_m"] = trace.t_s, trace.z_m
-        arrays[f"{label}__z_dot_m_s"] = trace.z_dot_m_s
-        arrays[f"{label}__left_range"] = trace.left_range  # the report's animation marks the crossings
+    for traced in map_on_workers(_traced, tasks):
+        arrays.update(traced)
     env = config.env
     half_z, half_v = env.z_bin_width_m / 2, env.v_bin_width_m_s / 2
     z_c = env.z_range_m[0] + (env.target_z_bin + 0.5) * env.z_bin_width_m
@@ -148,6 +138,53 @@ def _traces(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, un
     arrays["target_z_dot_band"] = np.array([v_c - half_v, v_c + half_v])
     arrays["start_state"] = np.array(config.trace_start_state)
     return atomic_write_npz(out_dir / "traces.npz", arrays)
+
+
+def _source_policy(out_dir: Path, config: QuadrotorExperimentConfig, demo: str, unit: Unit | None) -> Policy:
+    """The demonstrator ``demo`` (``unit`` None), or ``unit``'s final policy: SAL's and AL's π̂, a baseline's
+    greedy policy."""
+    if unit is None:
+        return pd_controller(demo, config.demo.pd_reading, config.demo.pd_tie_action).policy(config.env)
+    arrays = load_unit_arrays(out_dir, unit)
+    return Policy.from_actions(arrays["rl_policy" if unit.method in BASELINES else "pfp_policy"], 2)
+
+
+def _traced(task: tuple[Path, dict[str, Any], int, list[tuple[str, str, Unit | None]]]) -> dict[str, np.ndarray]:
+    """The time traces of some policies (a task of :func:`_traces`, run wherever :func:`map_on_workers` puts it):
+    each starts from the same state on a generator of the base seed, as the thesis's Figures 3-4 do."""
+    out_dir, config_dict, base_seed, sources = task
+    config = QuadrotorExperimentConfig.from_dict(config_dict)
+    arrays: dict[str, np.ndarray] = {}
+    for label, demo, unit in sources:
+        policy = _source_policy(out_dir, config, demo, unit)
+        trace = time_trace(policy, config.trace_start_state, np.random.default_rng(base_seed), config.env)
+        arrays[f"{label}__t_s"], arrays[f"{label}__z_m"] = trace.t_s, trace.z_m
+        arrays[f"{label}__z_dot_m_s"] = trace.z_dot_m_s
+        arrays[f"{label}__left_range"] = trace.left_range  # the report's animation marks the crossings
+    return arrays
+
+
+_EXECUTED_PER_TASK = 8
+"""Policies executed per task of :func:`advantage`: enough to amortise a task's engine, few enough to share."""
+
+
+def _executed(
+    task: tuple[Path, dict[str, Any], int, list[tuple[str, Unit | None]]],
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """M and whether the trajectory left the range, per initial state, of some policies executed once from every
+    initial state (a task of :func:`advantage`); each on the stream of its own key."""
+    out_dir, config_dict, base_seed, sources = task
+    config = QuadrotorExperimentConfig.from_dict(config_dict)
+    engine = QuadrotorEngine(config.env, gamma=config.gamma, crash_penalty=config.crash_penalty)
+    out = []
+    for demo, unit in sources:
+        key = ("demo", demo) if unit is None else (unit.key,)
+        policy = _source_policy(out_dir, config, demo, unit)
+        batch = engine.execute(
+            policy, engine.initial_states, np.random.default_rng(derive_seed(base_seed, "advantage", *key))
+        )
+        out.append((np.asarray(batch.measure, dtype=np.float64), np.asarray(batch.crossings) > 0))
+    return out
 
 
 def advantage(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, units: list[Unit]) -> dict[str, Any]:
@@ -160,28 +197,18 @@ def advantage(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, 
     the policy's own trajectory crosses the boundary and the rest (the margin is a mean over starts, so the two
     parts add up to it exactly).
     """
-    from salrl.experiments.runner import load_unit_arrays  # noqa: PLC0415
-    from salrl.rl.policies import Policy  # noqa: PLC0415
-
-    engine = QuadrotorEngine(config.env, gamma=config.gamma, crash_penalty=config.crash_penalty)
-    starts = engine.initial_states
-
-    def run(policy: Policy, *key: str) -> tuple[np.ndarray, np.ndarray]:
-        batch = engine.execute(policy, starts, np.random.default_rng(derive_seed(base_seed, "advantage", *key)))
-        return np.asarray(batch.measure, dtype=np.float64), np.asarray(batch.crossings) > 0
-
+    sources: list[tuple[str, Unit | None]] = [(name, None) for name in DEMOS]
+    sources += [("", unit) for unit in units if unit.method in (*BASELINES, "sal")]
+    chunks = [sources[k : k + _EXECUTED_PER_TASK] for k in range(0, len(sources), _EXECUTED_PER_TASK)]
+    tasks = [(out_dir, config.to_dict(), base_seed, chunk) for chunk in chunks]
+    executed = [result for results in map_on_workers(_executed, tasks) for result in results]
     refs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for name in DEMOS:
-        controller = pd_controller(name, config.demo.pd_reading, config.demo.pd_tie_action)
-        refs[f"demo-{name}"] = run(controller.policy(config.env), "demo", name)
     per_seed: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-    for unit in units:
-        if unit.method not in (*BASELINES, "sal"):
-            continue
-        arrays = load_unit_arrays(out_dir, unit)
-        table = arrays["pfp_policy"] if unit.method == "sal" else arrays["rl_policy"]
-        label = unit.method if unit.method in BASELINES else f"sal-{unit.demo}"
-        per_seed.setdefault(label, []).append(run(Policy.from_actions(table, engine.n_actions), unit.key))
+    for (demo, unit), result in zip(sources, executed, strict=True):
+        if unit is None:
+            refs[f"demo-{demo}"] = result
+        else:
+            per_seed.setdefault(unit.method if unit.method in BASELINES else f"sal-{unit.demo}", []).append(result)
     out: dict[str, Any] = {"penalty": config.crash_penalty, "references": {}, "policies": {}}
     for name, (m, crossed) in refs.items():
         out["references"][name] = {"M": float(m.mean()), "crossing_share": float(crossed.mean())}
@@ -206,26 +233,31 @@ def advantage(out_dir: Path, config: QuadrotorExperimentConfig, base_seed: int, 
 
 def demonstration_summary(config: QuadrotorExperimentConfig, base_seed: int) -> dict[str, dict[str, float | str]]:
     """Each demonstration's performance by the evaluation protocol and over its own trajectories."""
+    tasks = [(config.to_dict(), base_seed, name) for name in DEMOS]
+    return dict(zip(DEMOS, map_on_workers(_demonstration_entry, tasks), strict=True))
+
+
+def _demonstration_entry(task: tuple[dict[str, Any], int, str]) -> dict[str, float | str]:
+    """One demonstration's entry of :func:`demonstration_summary` (a task for :func:`map_on_workers`)."""
+    config_dict, base_seed, name = task
+    config = QuadrotorExperimentConfig.from_dict(config_dict)
     engine = QuadrotorEngine(config.env, gamma=config.gamma)
     features = OneHotFeatures(engine.n_states, engine.n_actions)
-    out: dict[str, dict[str, float | str]] = {}
-    for name in DEMOS:
-        controller = pd_controller(name, config.demo.pd_reading, config.demo.pd_tie_action)
-        rng = np.random.default_rng(derive_seed(base_seed, "demonstration-evaluation", name))
-        ev = evaluate(engine, controller.policy(config.env), features, rng)
-        demo = demonstration(config, name, base_seed)
-        measure = engine.measure_fn(demo)
-        out[name] = {
-            "performance": ev.performance,
-            "performance_crash": ev.performance + config.crash_penalty * ev.crossings,
-            "crossings": ev.crossings,
-            "crossing_fraction": ev.crossing_fraction,
-            "demonstration_performance": float(measure.mean()),
-            "controller": controller.name,
-            "k_p": controller.k_p,
-            "k_d": controller.k_d,
-        }
-    return out
+    controller = pd_controller(name, config.demo.pd_reading, config.demo.pd_tie_action)
+    rng = np.random.default_rng(derive_seed(base_seed, "demonstration-evaluation", name))
+    ev = evaluate(engine, controller.policy(config.env), features, rng)
+    demo = demonstration(config, name, base_seed)
+    measure = engine.measure_fn(demo)
+    return {
+        "performance": ev.performance,
+        "performance_crash": ev.performance + config.crash_penalty * ev.crossings,
+        "crossings": ev.crossings,
+        "crossing_fraction": ev.crossing_fraction,
+        "demonstration_performance": float(measure.mean()),
+        "controller": controller.name,
+        "k_p": controller.k_p,
+        "k_d": controller.k_d,
+    }
 
 
 def run_quadrotor_study(
@@ -241,7 +273,7 @@ def run_quadrotor_study(
     atomic_write_bytes(
         out_dir / "advantage.json", json.dumps(advantage(out_dir, config, base_seed, units), indent=2).encode()
     )
-    unavoidable = unavoidable_initial_states(config.env)
+    (unavoidable,) = map_on_workers(unavoidable_initial_states, [config.env])  # compiled: where the kernels are
     manifest = {
         "study": "quadrotor",
         "config": config.to_dict(),

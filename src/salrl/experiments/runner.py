@@ -57,7 +57,7 @@ from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any, BinaryIO, Literal
+from typing import Any, BinaryIO, Literal, TypeVar
 
 import numpy as np
 import pyarrow as pa
@@ -67,6 +67,8 @@ from salrl.data.formats import npz_members
 from salrl.processes import ignore_interrupts, interrupts_deferred, spawn_pool, stop_pool
 from salrl.seeding import check_seed, derive_seed, seed_key
 from salrl.utils import FolderLock, atomic_write, is_atomic_temporary
+
+R = TypeVar("R")
 
 __all__ = [
     "ConfigMismatchError",
@@ -79,6 +81,7 @@ __all__ = [
     "UnitResult",
     "canonical_json",
     "load_unit_arrays",
+    "map_on_workers",
     "remove_run_folder",
     "run_units",
     "warm_workers",
@@ -599,6 +602,28 @@ def warm_workers(workers: int) -> Iterator[None]:
         _WARM.remove(warm)
         if warm.pool is not None:
             warm.pool.shutdown(wait=True)
+
+
+def map_on_workers(fn: Callable[[Any], R], items: Sequence[Any]) -> list[R]:
+    """``[fn(item) for item in items]``, computed on the pool of the enclosing :func:`warm_workers` block when it
+    has more than one worker, else in this process; the results are in the order of ``items`` either way.
+
+    For the work a study does after its units (executing every final policy once more, say): the warm workers
+    already hold the compiled kernels that this process would otherwise load for it. ``fn`` must be picklable
+    and its result must not depend on the process that computes it (each item draws from its own stream). A
+    Ctrl-C or a failure stops the pool, as it does for units.
+    """
+    warm = _WARM[-1] if _WARM else None
+    if warm is None or warm.workers < 2 or not items:
+        return [fn(item) for item in items]
+    pool = warm.get()
+    try:
+        with interrupts_deferred():  # submit() may start the workers
+            futures = [pool.submit(fn, item) for item in items]
+        return [future.result() for future in futures]
+    except BaseException:
+        warm.stop()
+        raise
 
 
 def _run_local_pool(jobs: list[Job], unit_fn: UnitFn, config: Mapping[str, Any], workers: int, on_done: OnDone) -> None:

@@ -552,7 +552,7 @@ def draw_shared(draw: Callable[[Sequence[T]], list[Path]], items: Sequence[T], w
 
     if _HELPERS:
         if _HELPERS[-1] is None:
-            _HELPERS[-1] = spawn_pool(1)
+            _HELPERS[-1] = spawn_pool(1, image=False)
         with interrupts_deferred():  # submit() may start the helper
             futures = [_HELPERS[-1].submit(draw, [item]) for item in items]
         try:
@@ -570,7 +570,7 @@ def draw_shared(draw: Callable[[Sequence[T]], list[Path]], items: Sequence[T], w
     if share <= 0:
         return draw(items)
     head, tail = items[: len(items) - share], items[len(items) - share :]
-    helper = spawn_pool(1)
+    helper = spawn_pool(1, image=False)
     try:
         with interrupts_deferred():
             helped = helper.submit(draw, tail)

@@ -1,0 +1,106 @@
+"""Worker pools: the fork server's image, what a forked worker inherits, and the work mapped onto warm workers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from salrl.experiments.runner import map_on_workers, warm_workers
+from salrl.processes import WORKER_IMAGE, spawn_pool, start_worker_image, stop_worker_image
+
+LINUX = sys.platform.startswith("linux")
+
+
+def _worker_view(name: str) -> tuple[str | None, str, bool, int]:
+    """What a worker sees: an environment variable, its working directory, whether it ignores Ctrl-C, its pid."""
+    return os.environ.get(name), os.getcwd(), signal.getsignal(signal.SIGINT) == signal.SIG_IGN, os.getpid()
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _fail_on_three(x: int) -> int:
+    if x == 3:
+        raise ValueError("three")
+    return x
+
+
+def test_the_worker_image_loads_its_kernels_without_error():
+    # The server swallows an error of the image's tiny units (a worker then loads its kernels itself), so a
+    # renamed setting or a changed unit signature would only show as slower workers: check it directly, in a
+    # process of its own (the image ignores Ctrl-C for the whole process that imports it).
+    code = f"import {WORKER_IMAGE} as image; image._load_kernels(); print('ok')"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
+
+
+@pytest.mark.skipif(not LINUX, reason="workers are forked from the fork server on Linux only")
+def test_a_forked_worker_has_the_parents_environment_and_folder_of_now_and_ignores_ctrl_c(tmp_path, monkeypatch):
+    start_worker_image()  # the server's own environment and folder are those of this moment
+    monkeypatch.setenv("SALRL_TEST_VARIABLE", "set after the server started")
+    monkeypatch.chdir(tmp_path)
+    pool = spawn_pool(1)
+    try:
+        variable, cwd, ignores, _ = pool.submit(_worker_view, "SALRL_TEST_VARIABLE").result(timeout=120)
+    finally:
+        pool.shutdown(wait=True)
+    assert pool._mp_context.get_start_method() == "forkserver"  # type: ignore[attr-defined]
+    assert variable == "set after the server started"
+    assert os.path.samefile(cwd, tmp_path)
+    assert ignores
+
+
+@pytest.mark.skipif(not LINUX, reason="the fork server exists on Linux only")
+def test_a_stopped_image_is_started_again_by_the_next_pool():
+    from multiprocessing import forkserver  # noqa: PLC0415
+
+    pool = spawn_pool(1)
+    first = pool.submit(os.getpid).result(timeout=120)
+    pool.shutdown(wait=True)
+    server = forkserver._forkserver._forkserver_pid  # type: ignore[attr-defined]
+    stop_worker_image()
+    assert forkserver._forkserver._forkserver_pid is None  # type: ignore[attr-defined]
+    with pytest.raises(ChildProcessError):
+        os.waitpid(server, os.WNOHANG)  # reaped: no zombie left behind
+    pool = spawn_pool(1)
+    try:
+        assert pool.submit(_square, 7).result(timeout=120) == 49
+        assert pool.submit(os.getpid).result(timeout=120) != first
+    finally:
+        pool.shutdown(wait=True)
+
+
+def test_a_pool_without_the_image_spawns_its_workers():
+    pool = spawn_pool(1, image=False)
+    try:
+        assert pool.submit(_square, 3).result(timeout=120) == 9
+    finally:
+        pool.shutdown(wait=True)
+    assert pool._mp_context.get_start_method() == "spawn"  # type: ignore[attr-defined]
+
+
+def test_map_on_workers_runs_in_this_process_outside_a_warm_block():
+    assert map_on_workers(_worker_view, ["PATH"])[0][3] == os.getpid()
+    with warm_workers(1):  # one worker: nothing to share the work with
+        assert map_on_workers(_worker_view, ["PATH"])[0][3] == os.getpid()
+    assert map_on_workers(_square, []) == []
+
+
+def test_map_on_workers_keeps_the_order_of_its_items_on_the_warm_pool():
+    with warm_workers(2):
+        views = map_on_workers(_worker_view, ["PATH"] * 4)
+        assert map_on_workers(_square, list(range(20))) == [x * x for x in range(20)]
+    assert all(pid != os.getpid() for *_, pid in views)
+
+
+def test_map_on_workers_raises_the_failure_and_stops_the_pool():
+    with warm_workers(2):
+        with pytest.raises(ValueError, match="three"):
+            map_on_workers(_fail_on_three, list(range(6)))
+        assert map_on_workers(_square, [2, 3]) == [4, 9]  # a new pool for what comes next
