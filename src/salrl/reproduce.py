@@ -163,18 +163,24 @@ def reproduce(options: ReproduceOptions) -> ReproduceSummary:
             summary.seconds[name] = time.perf_counter() - started
     stop_worker_image()  # every worker has exited: the image they were forked from goes too (its memory)
     started = time.perf_counter()
-    # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
-    # command never pays for them, and the report's time includes them.
-    from salrl.reporting.figures import drawing_helper  # noqa: PLC0415
-    from salrl.reporting.report import write_index, write_study_report  # noqa: PLC0415
-    from salrl.reporting.studies import REPORTERS, report_order  # noqa: PLC0415
+    from salrl.reporting.drawing import drawing_helper  # noqa: PLC0415  (no matplotlib: the helper starts first)
 
-    with drawing_helper(options.workers > 1):
-        for name in report_order(options.studies):
+    with drawing_helper(options.workers > 1) as drawing:
+        # The report's modules (matplotlib among them) are imported here, not at start-up: a refused or listing
+        # command never pays for them, the report's time includes them, and the helper imports its own meanwhile.
+        from salrl.reporting.report import write_index, write_study_report  # noqa: PLC0415
+        from salrl.reporting.studies import REPORTERS, report_order  # noqa: PLC0415
+
+        # Every study's claims first (its figures are queued meanwhile), then every figure at once, then the
+        # reports, which embed the figures.
+        order = report_order(options.studies)
+        for name in order:
             rng = np.random.default_rng(derive_seed(options.base_seed, "report", name))
-            report = REPORTERS[name](options.out / name, rng, workers=options.workers)
-            write_study_report(options.out / name, report)
-            summary.reports.append(report)
+            summary.reports.append(REPORTERS[name](options.out / name, rng, workers=options.workers))
+        if drawing is not None:
+            drawing.finish()
+    for name, report in zip(order, summary.reports, strict=True):
+        write_study_report(options.out / name, report)
     summary.report = write_index(options.out, _present_reports(options.out, summary.reports))
     summary.seconds["report"] = time.perf_counter() - started
     return summary

@@ -86,18 +86,38 @@ def test_a_helper_process_draws_the_same_bytes(run_dir, tmp_path):
 
 
 def test_the_report_helper_draws_the_same_bytes(run_dir, tmp_path):
-    """Inside a drawing_helper block (salrl reproduce's report) every figure is a task of the helper and the parent
-    takes the last ones; every file still equals the one-process run's, in the same order."""
-    from salrl.reporting.figures import drawing_helper  # noqa: PLC0415
+    """Inside a drawing_helper block (salrl reproduce's report) the figures are queued, then drawn at the block's
+    end, every figure a task of the helper and the parent taking the last ones; every file still equals the
+    one-process run's, in the same order, and the set is recorded (a second block draws nothing)."""
+    from salrl.reporting.figures import DRAWN_NAME, drawing_helper  # noqa: PLC0415
 
     for name in ("results.parquet", "manifest.json", "traces.npz"):
         shutil.copy(run_dir / name, tmp_path / name)
     _, figures_rng = np.random.default_rng(1).spawn(2)
-    with drawing_helper():
+    with drawing_helper() as block:
         paths = write_figures(tmp_path, figures_rng, workers=2)
+        assert paths == [] and len(block.queued) == 1  # queued, not drawn yet
+        assert not (tmp_path / "figures" / DRAWN_NAME).exists()
     assert [p.name for p in paths] == [f"{s}.{e}" for s in EXPECTED for e in ("png", "svg")]
     for path in paths:
         assert path.read_bytes() == (run_dir / "figures" / path.name).read_bytes(), path.name
+    with drawing_helper() as block:
+        again = write_figures(tmp_path, np.random.default_rng(1).spawn(2)[1], workers=2)
+        assert again == paths and not block.queued  # reused at once: nothing queued
+
+
+def test_a_failure_inside_the_report_block_records_nothing(run_dir, tmp_path):
+    from salrl.reporting.figures import DRAWN_NAME, drawing_helper  # noqa: PLC0415
+
+    for name in ("results.parquet", "manifest.json", "traces.npz"):
+        shutil.copy(run_dir / name, tmp_path / name)
+    with pytest.raises(RuntimeError, match="claims failed"), drawing_helper() as block:
+        write_figures(tmp_path, np.random.default_rng(1), only=["fig5a", "fig5b"], workers=2)
+        helpers = list(block.pool._processes.values())  # started with the block
+        assert helpers
+        raise RuntimeError("claims failed")
+    assert not (tmp_path / "figures" / DRAWN_NAME).exists()  # the next run draws them
+    assert block.pool is None and not any(helper.is_alive() for helper in helpers)
 
 
 def test_figures_are_drawn_again_only_when_what_they_are_drawn_from_changes(run_dir, tmp_path, monkeypatch):

@@ -26,13 +26,13 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 
 from salrl.envs.corridor import ACTION_NAMES
-from salrl.reporting.figures import STYLE, draw_shared, new_figure, save_figure
+from salrl.reporting.figures import STYLE, SharedDrawing, new_figure, save_figure
 from salrl.reporting.stats import bootstrap_ci
 
 if TYPE_CHECKING:  # pragma: no cover
     from salrl.experiments.corridor import CorridorStudyResult
 
-__all__ = ["CORRIDOR_FIGURES", "write_corridor_figures", "heatmap_figure", "success_figure"]
+__all__ = ["CORRIDOR_FIGURES", "corridor_drawing", "heatmap_figure", "success_figure", "write_corridor_figures"]
 
 CORRIDOR_FIGURES: dict[str, str] = {
     "corridor_fig3_3": "Fig. 3.3 — Corridor: the demonstrator's policy (1 marks the action it takes in each state): "
@@ -151,9 +151,17 @@ def write_corridor_figures(
     One seed is drawn from ``rng``; each figure's bootstrap draws from its own generator of that seed and its
     place, so a figure's bytes do not depend on which process draws it (``workers`` > 1:
     :func:`~salrl.reporting.figures.draw_shared`)."""
+    return corridor_drawing(result, fig_dir, rng, workers=workers)()
+
+
+def corridor_drawing(
+    result: CorridorStudyResult, fig_dir: Path, rng: np.random.Generator, *, workers: int = 1
+) -> SharedDrawing:
+    """Figures 3.3-3.8 as a set to draw (:class:`~salrl.reporting.figures.SharedDrawing`); one seed is drawn
+    from ``rng`` now, as :func:`write_corridor_figures` does."""
     root = int(rng.integers(0, 2**63 - 1))
-    items = list(enumerate(CORRIDOR_FIGURES))
-    return draw_shared(partial(_draw_corridor_figures, result, Path(fig_dir), root), items, workers)
+    items = tuple(enumerate(CORRIDOR_FIGURES))
+    return SharedDrawing(partial(_draw_corridor_figures, result, Path(fig_dir), root), items, workers)
 
 
 def _draw_corridor_figures(

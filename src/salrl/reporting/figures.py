@@ -13,13 +13,11 @@ encodes the demonstration (good: solid, bad: dash-dot); the demonstrations thems
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import warnings
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
-from functools import cache, partial
+from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -33,14 +31,17 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from matplotlib.typing import RcKeyType
 
+from salrl.reporting.drawing import DRAWN_NAME, SharedDrawing, draw_shared, drawing_helper, figure_key, reuse_or_draw
 from salrl.reporting.stats import bootstrap_ci, pivot
 from salrl.utils import atomic_write_bytes
 
 __all__ = [
     "DEMO_STYLE",
+    "DRAWN_NAME",
     "FIGURES",
     "METHOD_COLOURS",
     "METHOD_LABELS",
+    "SharedDrawing",
     "draw_shared",
     "drawing_helper",
     "figure_key",
@@ -474,7 +475,8 @@ def write_figures(
     ``only`` restricts the output to some stems (e.g. ``["fig7"]``). ``rng`` drives the bootstrap
     bands only: one seed is drawn from it and each figure gets its own generator from that seed
     and its stem, so a figure is byte-identical whether drawn alone or with the others, and
-    whichever process draws it (``workers`` > 1 hands a share to a helper, :func:`draw_shared`).
+    whichever process draws it (``workers`` > 1 hands a share to a helper, :func:`draw_shared`; inside a
+    :func:`drawing_helper` block they are queued, and the list returned is filled when the block draws them).
     """
     out_dir = Path(out_dir)
     stems = list(FIGURES) if only is None else list(only)
@@ -487,8 +489,8 @@ def write_figures(
     selected = [(k, stem) for k, stem in enumerate(FIGURES) if stem in stems]
     inputs = [out_dir / name for name in ("results.parquet", "manifest.json", "traces.npz")]
     key = figure_key(inputs, "quadrotor-figures", root, selected)
-    return reuse_or_draw(out_dir / "figures", key, partial(draw_shared, partial(_draw_figures, out_dir, root),
-                                                            selected, workers))  # fmt: skip
+    drawing = SharedDrawing(partial(_draw_figures, out_dir, root), tuple(selected), workers)
+    return reuse_or_draw(out_dir / "figures", key, drawing)
 
 
 def _draw_figures(out_dir: Path, root: int, selected: Sequence[tuple[int, str]]) -> list[Path]:
@@ -499,156 +501,4 @@ def _draw_figures(out_dir: Path, root: int, selected: Sequence[tuple[int, str]])
     with matplotlib.rc_context(STYLE):
         for k, stem in selected:
             paths += save_figure(builders[stem](np.random.default_rng([root, k])), out_dir / "figures", stem)
-    return paths
-
-
-_HELPER_START = 2
-"""A helper process's start-up (an interpreter importing matplotlib and the data, ≈ 1.7 s) in figures' worth."""
-
-_HELPERS: list[Any] = []
-"""The pool of the innermost :func:`drawing_helper` block (None while it has not been needed yet)."""
-
-
-@contextmanager
-def drawing_helper(enabled: bool = True) -> Iterator[None]:
-    """Every :func:`draw_shared` inside the block draws with one helper process, started on first use and kept
-    for the block (``salrl reproduce`` wraps its whole report in one: the helper starts once, not once per
-    study). One helper, not one per worker: two processes keep both of the machine's cores busy, and every
-    process that draws holds matplotlib and the figures' data (about 70 MiB more). ``enabled=False``
-    (``--workers 1``) draws in this process only. Ctrl-C and errors stop the helper at once."""
-    if not enabled:
-        yield
-        return
-    from salrl.processes import stop_pool  # noqa: PLC0415
-
-    _HELPERS.append(None)
-    try:
-        yield
-    except BaseException:
-        if _HELPERS[-1] is not None:
-            stop_pool(_HELPERS[-1])
-            _HELPERS[-1] = None
-        raise
-    finally:
-        pool = _HELPERS.pop()
-        if pool is not None:
-            pool.shutdown(wait=True)
-
-
-def draw_shared(draw: Callable[[Sequence[T]], list[Path]], items: Sequence[T], workers: int) -> list[Path]:
-    """``draw(items)``, shared with a helper process when ``workers`` > 1; the paths in the order of ``items``.
-
-    Figures are drawn on one core each (matplotlib is single-threaded). Inside a :func:`drawing_helper` block,
-    every item is one task of its helper and this process draws too, taking the items from the end for as long
-    as they are still waiting: neither idles while a figure is left, and the helper's start-up is paid once
-    for the block. Outside one, a helper started for this call draws the tail of ``items`` (``(len(items) −
-    2) // 2`` of them, for its start-up) while this process draws the rest. ``draw`` must be picklable (a
-    module-level function, or a ``functools.partial`` of one) and its output must not depend on which process
-    runs it. Ctrl-C and errors stop the helper at once (:func:`salrl.processes.stop_pool`).
-    """
-    if workers < 2 or len(items) < 2:
-        return draw(items)
-    from salrl.processes import interrupts_deferred, spawn_pool, stop_pool  # noqa: PLC0415
-
-    if _HELPERS:
-        if _HELPERS[-1] is None:
-            _HELPERS[-1] = spawn_pool(1, image=False)
-        with interrupts_deferred():  # submit() may start the helper
-            futures = [_HELPERS[-1].submit(draw, [item]) for item in items]
-        try:
-            drawn: dict[int, list[Path]] = {}
-            for k in reversed(range(len(items))):
-                if not futures[k].cancel():  # the helper has it: every earlier item is taken too
-                    break
-                drawn[k] = draw([items[k]])
-            return [path for k, future in enumerate(futures) for path in (drawn[k] if k in drawn else future.result())]
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise  # drawing_helper stops the helper
-    share = (len(items) - _HELPER_START) // 2
-    if share <= 0:
-        return draw(items)
-    head, tail = items[: len(items) - share], items[len(items) - share :]
-    helper = spawn_pool(1, image=False)
-    try:
-        with interrupts_deferred():
-            helped = helper.submit(draw, tail)
-        paths = draw(head)
-        paths += helped.result()
-    except BaseException:
-        stop_pool(helper)
-        raise
-    helper.shutdown(wait=True)
-    return paths
-
-
-# --------------------------------------------------------------------------------------------
-# Reuse: a figure is drawn again only when what it is drawn from has changed
-# --------------------------------------------------------------------------------------------
-DRAWN_NAME = ".drawn.json"
-"""The record, in a figures folder, of what its figures were drawn from and of every file drawn."""
-
-_VOLATILE_MANIFEST_KEYS = ("timings", "provenance")
-"""Manifest entries no figure reads, which every run rewrites (its run times, its command line)."""
-
-
-@cache
-def _code_digest() -> str:
-    """sha256 of every module of the installed salrl and of matplotlib's version: a change to the code that
-    draws a figure, or to anything it calls, invalidates every recorded figure."""
-    root = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256(f"matplotlib {matplotlib.__version__}\0".encode())
-    for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()
-
-
-def figure_key(files: Sequence[Path], *parts: Any) -> str:
-    """A digest of what a set of figures is drawn from: the bytes of ``files`` (a missing one counts as such),
-    ``parts`` as canonical JSON (the reporting seed, the stems asked for, ...) and the code that draws them. A
-    ``manifest.json`` among ``files`` is read without the entries every run rewrites and no figure reads."""
-    digest = hashlib.sha256(_code_digest().encode())
-    for path in files:
-        digest.update(b"\0" + Path(path).name.encode() + b"\0")
-        if not Path(path).is_file():
-            digest.update(b"missing")
-        elif Path(path).name == "manifest.json":
-            manifest = json.loads(Path(path).read_text(encoding="utf-8"))
-            stable = {k: v for k, v in manifest.items() if k not in _VOLATILE_MANIFEST_KEYS}
-            digest.update(json.dumps(stable, sort_keys=True).encode())
-        else:
-            digest.update(Path(path).read_bytes())
-    digest.update(json.dumps(parts, sort_keys=True, default=str).encode())
-    return digest.hexdigest()
-
-
-def _file_sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def reuse_or_draw(fig_dir: Path, key: str, draw: Callable[[], list[Path]], record: str = DRAWN_NAME) -> list[Path]:
-    """The figures in ``fig_dir`` if they were drawn from ``key`` and are still as written; else ``draw()``.
-
-    A resumed run whose results are byte-identical (every unit reused, or one recomputed to the same bytes)
-    then writes its report without drawing a figure. ``fig_dir/.drawn.json`` records the key and the sha256 of
-    every file drawn; it is removed before drawing and written after, so an interrupted drawing is never taken
-    for a finished one, and a figure edited or deleted since is drawn again with the others. Sets of figures
-    that share a folder keep one ``record`` each.
-    """
-    fig_dir = Path(fig_dir)
-    record_path = fig_dir / record
-    try:
-        previous = json.loads(record_path.read_text(encoding="utf-8"))
-        if previous["key"] == key:
-            paths = [fig_dir / name for name in previous["files"]]
-            hashes = previous["files"].values()
-            if all(p.is_file() and _file_sha256(p) == h for p, h in zip(paths, hashes, strict=True)):
-                return paths
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        pass  # no record, or not one of ours: draw
-    record_path.unlink(missing_ok=True)
-    paths = draw()
-    drawn = {"key": key, "files": {p.name: _file_sha256(p) for p in paths if p.parent == fig_dir}}
-    atomic_write_bytes(record_path, json.dumps(drawn, indent=1).encode(), make_parents=True)
     return paths

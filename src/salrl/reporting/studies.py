@@ -8,8 +8,8 @@ are reproducible and never share randomness with learning.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -23,8 +23,8 @@ from salrl.reporting.benchmark import report_benchmark
 from salrl.reporting.claims import Claim, evaluate_claims, normalise_claim
 from salrl.reporting.continuous import report_continuous
 from salrl.reporting.corridor_claims import corridor_claims
-from salrl.reporting.corridor_figures import CORRIDOR_FIGURES, write_corridor_figures
-from salrl.reporting.figures import FIGURES, figure_key, reuse_or_draw, write_figures
+from salrl.reporting.corridor_figures import CORRIDOR_FIGURES, corridor_drawing
+from salrl.reporting.figures import FIGURES, SharedDrawing, figure_key, reuse_or_draw, write_figures
 from salrl.reporting.flight import FLIGHT_CAPTION, FLIGHT_STEM, write_flight
 from salrl.reporting.robustness import report_robustness
 
@@ -72,7 +72,8 @@ def report_quadrotor(study_dir: Path, rng: np.random.Generator, *, workers: int 
     claims = evaluate_claims(results, manifest, claims_rng)
     figures = write_figures(study_dir, figures_rng, workers=workers)
     flight_key = figure_key([study_dir / "traces.npz", study_dir / "manifest.json"], FLIGHT_STEM)
-    flight = reuse_or_draw(study_dir / "figures", flight_key, partial(write_flight, study_dir), ".drawn-flight.json")
+    flight_drawing = SharedDrawing(_draw_flight, (study_dir,), workers)
+    flight = reuse_or_draw(study_dir / "figures", flight_key, flight_drawing, ".drawn-flight.json")
     advantage_path = study_dir / "advantage.json"
     advantage = json.loads(advantage_path.read_text(encoding="utf-8")) if advantage_path.is_file() else None
     sections: list[dict[str, Any]] = [
@@ -87,6 +88,11 @@ def report_quadrotor(study_dir: Path, rng: np.random.Generator, *, workers: int 
     return StudyReport("quadrotor", STUDIES["quadrotor"].title, claims, figures, captions, sections, manifest=manifest)
 
 
+def _draw_flight(study_dirs: Sequence[Path]) -> list[Path]:
+    """The flight animation of each study folder (a :class:`SharedDrawing` of one item)."""
+    return [path for study_dir in study_dirs for path in write_flight(study_dir)]
+
+
 def report_corridor(study_dir: Path, rng: np.random.Generator, *, workers: int = 1) -> StudyReport:
     """The corridor's claims and Figures 3.3-3.8, from ``study_dir``'s study.npz and results.parquet (``workers``
     > 1: the figures are drawn by several processes)."""
@@ -96,8 +102,8 @@ def report_corridor(study_dir: Path, rng: np.random.Generator, *, workers: int =
     claims = corridor_claims(result, claims_rng)
     key = figure_key([study_dir / "study.npz", study_dir / "results.parquet"], "corridor-figures",
                      figures_rng.bit_generator.state)  # fmt: skip
-    figures = reuse_or_draw(study_dir / "figures", key, partial(write_corridor_figures, result,
-                            study_dir / "figures", figures_rng, workers=workers))  # fmt: skip
+    drawing = corridor_drawing(result, study_dir / "figures", figures_rng, workers=workers)
+    figures = reuse_or_draw(study_dir / "figures", key, drawing)
     manifest = _manifest(study_dir)
     return StudyReport(
         "corridor", STUDIES["corridor"].title, claims, figures, dict(CORRIDOR_FIGURES), manifest=manifest
