@@ -71,18 +71,24 @@ def _check_frames(frames: Sequence[np.ndarray] | Iterable[np.ndarray]) -> list[n
 
 
 # ---------------------------------------------------------------------------------------------- GIF
+def _packed(frame: np.ndarray) -> np.ndarray:
+    """An (H, W, 3) frame's colours as 24-bit integers."""
+    return (frame[..., 0].astype(np.uint32) << 16) | (frame[..., 1].astype(np.uint32) << 8) | frame[..., 2]
+
+
 def _palette_indices(frames: list[np.ndarray]) -> tuple[list[np.ndarray], bytes]:
     """Every frame as (H, W) palette indices, and the palette as RGB bytes (deterministic; see the module doc)."""
-    packed = [(f[..., 0].astype(np.uint32) << 16) | (f[..., 1].astype(np.uint32) << 8) | f[..., 2] for f in frames]
+    # One frame packed at a time, twice over, rather than all of them at once: four bytes a pixel for every frame
+    # of a flight (about 60 MB) is more than the frames themselves.
     present = np.zeros(1 << 24, dtype=bool)
-    for p in packed:
-        present[p] = True
+    for f in frames:
+        present[_packed(f)] = True
     colours = np.flatnonzero(present)
     if len(colours) <= 256:
         lookup = np.zeros(1 << 24, dtype=np.uint8)
         lookup[colours] = np.arange(len(colours), dtype=np.uint8)
         rgb = np.stack([(colours >> 16) & 255, (colours >> 8) & 255, colours & 255], axis=1).astype(np.uint8)
-        return [lookup[p] for p in packed], rgb.tobytes()
+        return [lookup[_packed(f)] for f in frames], rgb.tobytes()
     nr, ng, nb = _CUBE_LEVELS
     levels = [np.round(np.arange(n) * 255 / (n - 1)).astype(np.uint8) for n in _CUBE_LEVELS]
     cube = np.stack(np.meshgrid(*levels, indexing="ij"), axis=-1).reshape(-1, 3)
