@@ -90,11 +90,16 @@ def _context(image: bool = True) -> multiprocessing.context.BaseContext:
     return context
 
 
+def uses_worker_image() -> bool:
+    """Whether this platform's workers are forked from the fork server's image (Linux) rather than spawned."""
+    return _context().get_start_method() == "forkserver"
+
+
 def start_worker_image() -> None:
     """Start the fork server now, so that it imports :data:`WORKER_IMAGE` while this process gets on with its own
     start-up (``salrl reproduce`` calls it first thing): the first pool then finds its workers' image ready.
     Returns at once; the server works in the background. Nothing happens off Linux (workers are spawned there)."""
-    if _context().get_start_method() != "forkserver":
+    if not uses_worker_image():
         return
     from multiprocessing import forkserver  # noqa: PLC0415
 

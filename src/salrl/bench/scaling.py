@@ -18,10 +18,12 @@ inflates it little):
   to 201 × 101; the target bin in the middle): the evaluation runs one trajectory per initial state, so its
   work grows with the number of states;
 * ``workers``: a fixed set of units through the study's runner (:func:`salrl.experiments.runner.run_units`),
-  wall time: 1 worker (in process) and 2 (the local process pool, start-up included; the target is ≥ 1.8 × the
-  throughput of one), and the CPU time of the parent and its workers together, which says what the pool
-  adds in work when other load leaves no core free; on a Dask ``LocalCluster`` (when ``dask.distributed`` is
-  installed) with 1..N workers, warmed up first so that worker start-up is measured apart;
+  wall time: 1 worker (in process) and 2 (the local process pool, start-up included, its fork server's image
+  too; the target is ≥ 1.8 × the throughput of one), 2 again with the image ready (as ``salrl reproduce``
+  finds it, having started it while checking its options), and the CPU time of the parent and its workers
+  together, which says what the pool adds in work when other load leaves no core free; on a Dask
+  ``LocalCluster`` (when ``dask.distributed`` is installed) with 1..N workers, warmed up first so that worker
+  start-up is measured apart;
 * ``dask``: the per-unit cost of the machinery itself on a LocalCluster: a no-op task (scheduler round trip)
   and a no-op unit through the runner (pickling, result transfer, the parent's atomic Parquet write), from which
   follows the unit size that keeps the overhead under 5 %.
@@ -49,6 +51,7 @@ import pyarrow as pa
 from salrl.envs.quadrotor import QuadrotorEngine
 from salrl.experiments.runner import Unit, UnitResult, run_units
 from salrl.kernels.quadrotor import QuadrotorReward
+from salrl.processes import spawn_pool, start_worker_image, stop_worker_image, uses_worker_image
 from salrl.rl.engine import RolloutBatch
 from salrl.rl.policies import ExecutablePolicy
 from salrl.rl.qlearning import QLearner
@@ -92,8 +95,8 @@ class ScalingSizes:
             iterations=(1, 2, 4, 8, 16, 32),
             trajectories=(100, 300, 1000, 3000, 10000),
             grids=((21, 11), (41, 21), (81, 41), (141, 71), (201, 101)),
-            worker_units=16,
-            worker_iterations=10,
+            worker_units=32,
+            worker_iterations=20,
             local_workers=(1, 2),
             dask_workers=tuple(range(1, max(2, os.cpu_count() or 1) + 1)),
             dask_noop_tasks=400,
@@ -277,11 +280,28 @@ def _workers_sweep(sizes: ScalingSizes, say: _Say) -> dict[str, Any]:
     out: dict[str, Any] = {"units": len(units), "unit_overrides": overrides, "local": {}, "dask": {}}
     for workers in sizes.local_workers:
         say(f"workers = {workers} (local)")
+        stop_worker_image()  # the pool's start-up is measured whole: its fork server starts cold
         with tempfile.TemporaryDirectory() as tmp:
             t0, cpu0 = time.perf_counter(), _cpu_with_children()
             summary = run_units(units, scaling_unit, config, Path(tmp), workers=workers, sort_columns=SORT)
+            # Forked workers are the fork server's children: their CPU time reaches this process's account of
+            # its children once the server has reaped them and been reaped itself.
+            stop_worker_image()
             wall, cpu = time.perf_counter() - t0, _cpu_with_children() - cpu0
         out["local"][str(workers)] = {"wall_s": wall, "cpu_s": cpu, "unit_s": sum(summary.seconds_per_unit.values())}
+    if max(sizes.local_workers) > 1:
+        # As in salrl reproduce, where the workers' image loads while the parent checks its options and takes its
+        # folder: the fork server ready, each worker a fork (spawned where there is no fork server).
+        workers = max(sizes.local_workers)
+        say(f"workers = {workers} (local, image ready)")
+        image_s = _image_start()
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run_units(units, scaling_unit, config, Path(tmp), workers=workers, sort_columns=SORT)
+            out["local_image_ready"] = {str(workers): {"wall_s": time.perf_counter() - t0, "image_start_s": image_s}}
+        stop_worker_image()
+        say("the machine's own ceiling: two independent processes at once")
+        out["machine_ceiling_2"] = _machine_ceiling(overrides, len(units))
     local = out["local"]
     if "1" in local and "2" in local:
         out["local_speedup_2"] = local["1"]["wall_s"] / local["2"]["wall_s"]
@@ -289,9 +309,59 @@ def _workers_sweep(sizes: ScalingSizes, say: _Say) -> dict[str, Any]:
         # What the pool adds in work (start-up, pickling), whatever the load: the speed-up two free cores
         # would give is 2 / this ratio at best.
         out["local_cpu_ratio_2"] = local["2"]["cpu_s"] / local["1"]["cpu_s"]
+        ready = out.get("local_image_ready", {}).get("2")
+        if ready is not None:
+            out["local_speedup_2_image_ready"] = local["1"]["wall_s"] / ready["wall_s"]
     if sizes.dask_workers and _has_distributed():
         out["dask"] = _dask_workers(units, config, sizes, say)
     return out
+
+
+_CEILING_CODE = """
+import json, sys, time
+import numpy as np
+from salrl.bench.scaling import _sal_unit
+overrides, n = json.loads(sys.argv[1]), int(sys.argv[2])
+_sal_unit(overrides, np.random.SeedSequence(0))  # kernels loaded before the clock starts
+t0 = time.process_time()
+for k in range(n):
+    _sal_unit(overrides, np.random.SeedSequence([1, k]))
+print(time.process_time() - t0)
+"""
+
+
+def _machine_ceiling(overrides: Mapping[str, Any], n_units: int) -> dict[str, Any]:
+    """What two free cores give with no pool at all: the same units in two independent processes at once, against
+    one such process alone. A 2-worker pool cannot beat this; on a virtual machine whose two CPUs slow each
+    other down (shared caches, a host's sibling threads) it is well below 2."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    half = max(1, n_units // 2)
+    argv = [sys.executable, "-c", _CEILING_CODE, json.dumps(dict(overrides)), str(half)]
+
+    def cpu_seconds(procs: list[subprocess.Popen[str]]) -> list[float]:
+        return [float(proc.communicate()[0].strip().splitlines()[-1]) for proc in procs]
+
+    (alone,) = cpu_seconds([subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)])
+    together = cpu_seconds([subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) for _ in range(2)])
+    # Throughput of the pair over one alone; each process's own CPU time, so start-up and imports do not count.
+    return {"alone_s": alone, "together_s": together, "speedup": sum(alone / t for t in together)}
+
+
+def _image_start() -> float:
+    """Start the workers' image (:func:`salrl.processes.start_worker_image`) and wait until it can fork a
+    worker: its seconds (0 where workers are spawned, which have no image to wait for)."""
+    if not uses_worker_image():
+        return 0.0
+    t0 = time.perf_counter()
+    start_worker_image()
+    pool = spawn_pool(1)
+    try:
+        pool.submit(_noop, 0).result()
+    finally:
+        pool.shutdown(wait=True)
+    return time.perf_counter() - t0
 
 
 def _cpu_with_children() -> float:

@@ -101,6 +101,17 @@ def _scaling_table(results: dict, out: Path) -> None:
             f"2 local workers: {workers['local_speedup_2']:.2f}× one in wall time (target ≥ 1.8×, start-up "
             f"included); {workers['local_cpu_ratio_2']:.2f}× the CPU time of one"
         )
+    if "local_speedup_2_image_ready" in workers:
+        ready = workers["local_image_ready"]["2"]
+        console.print(
+            f"2 local workers with their image ready (as in salrl reproduce): "
+            f"{workers['local_speedup_2_image_ready']:.2f}× one; the image took {ready['image_start_s']:.2f} s"
+        )
+    if "machine_ceiling_2" in workers:
+        console.print(
+            f"the machine's own ceiling, two independent processes at once: "
+            f"{workers['machine_ceiling_2']['speedup']:.2f}× one"
+        )
     for n, entry in sorted((workers.get("dask") or {}).items()):
         line = f"dask, {n} worker(s): {entry['wall_s']:.2f} s wall for {workers['units']} units"
         if "task_overhead_s" in entry:
