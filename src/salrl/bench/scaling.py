@@ -510,6 +510,14 @@ def _plot(results: Mapping[str, Any], out_dir: Path) -> None:
         ns = sorted(int(n) for n in local)
         ax.plot(ns, [local["1"]["wall_s"] / local[str(n)]["wall_s"] for n in ns], "o-",
                 label="local pool (start-up included)")  # fmt: skip
+        ready = workers.get("local_image_ready") or {}
+        if ready:
+            ns_ready = sorted(int(n) for n in ready)
+            ax.plot([1, *ns_ready], [1.0, *(local["1"]["wall_s"] / ready[str(n)]["wall_s"] for n in ns_ready)], "o--",
+                    color="C0", alpha=0.6, label="local pool, workers' image ready")  # fmt: skip
+    ceiling = workers.get("machine_ceiling_2")
+    if ceiling:
+        ax.plot([2], [ceiling["speedup"]], "k^", label="two independent processes (the machine's ceiling)")
     dask = workers.get("dask") or {}
     if dask:
         ns = sorted(int(n) for n in dask)
@@ -522,13 +530,13 @@ def _plot(results: Mapping[str, Any], out_dir: Path) -> None:
     ax.axhline(1.8, color="grey", lw=0.8, ls=":", label="target at 2 workers (1.8×)")
     ax.set_xlabel("workers")
     ax.set_ylabel("speed-up (wall)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the panel: its lines fill it
     ax.grid(True, alpha=0.3)
     fig.suptitle(
         f"salrl bench --scaling ({results['machine']['cpus']} CPUs, load {results['machine']['load_average']})"
     )
     for ext in ("png", "svg"):
-        fig.savefig(out_dir / f"scaling.{ext}", dpi=120)
+        fig.savefig(out_dir / f"scaling.{ext}", dpi=120, bbox_inches="tight")
     plt.close(fig)
 
 
