@@ -2,7 +2,7 @@
 a worker itself and never by ``import salrl``.
 
 On Linux a pool's workers are forked from one server process that imports this module first. Whatever it leaves
-loaded, every worker has at no cost of its own: the modules a unit needs (numba and the studies'
+loaded, every worker has at no cost of its own: the modules a unit needs (numba and the default studies'
 unit functions) and the compiled kernels of the thesis's studies, loaded from
 numba's cache (compiled into it on the first run after installing) by one tiny unit of each kind. A worker's
 start-up then drops from about 1.4 s of imports and cache loading to a fork. The server holds the image
@@ -27,7 +27,9 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-import salrl.experiments.studies  # noqa: E402, F401  (every study's unit function)
+import salrl.experiments.corridor  # noqa: E402, F401  (the default studies' unit functions; a unit of
+import salrl.experiments.quadrotor  # noqa: E402, F401  another study imports its own module when it arrives)
+import salrl.experiments.runner  # noqa: E402, F401
 
 
 def _load_kernels() -> None:
