@@ -104,3 +104,12 @@ def test_map_on_workers_raises_the_failure_and_stops_the_pool():
         with pytest.raises(ValueError, match="three"):
             map_on_workers(_fail_on_three, list(range(6)))
         assert map_on_workers(_square, [2, 3]) == [4, 9]  # a new pool for what comes next
+
+
+def test_the_warm_up_knows_whether_the_corridor_kernels_are_cached(tmp_path):
+    # An empty cache folder: nothing cached, so the image compiles the corridor's kernels aside.
+    code = "from salrl.experiments.warmup import corridor_kernels_cached as c; print(c())"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "False"

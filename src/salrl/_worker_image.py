@@ -9,10 +9,10 @@ start-up then drops from about 1.4 s of imports and cache loading to a fork. The
 (about 130 MiB) while it lives; the workers share its compiled code, but copy the pages of the Python objects
 they touch, so each still holds about half of what a spawned worker does.
 
-The tiny units compute nothing that is kept: they only make numba load the kernels for the argument types the
-real units pass. Their budgets are the smallest that run every code path of a unit (one iteration, a few
-trajectories); what they draw from is a generator of their own, not any run's stream. If one fails (it never
-should), the server carries on and a worker loads what it needs itself, as a spawned worker does.
+The tiny units (:mod:`salrl.experiments.warmup`) compute nothing that is kept: they only make numba load the
+kernels for the argument types the real units pass. If one fails (it never should), the server carries on and a
+worker loads what it needs itself, as a spawned worker does. The fork server runs no thread, so the one child it
+starts for the first run's compile (``preexec_fn``) is safe to start.
 """
 
 from __future__ import annotations
@@ -23,37 +23,35 @@ import signal
 # kept). The server ignores it from here on, and every worker it forks inherits that, from its first instruction.
 signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-import warnings  # noqa: E402
-
-import numpy as np  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 
 import salrl.experiments.corridor  # noqa: E402, F401  (the default studies' unit functions; a unit of
 import salrl.experiments.quadrotor  # noqa: E402, F401  another study imports its own module when it arrives)
 import salrl.experiments.runner  # noqa: E402, F401
+from salrl.experiments import warmup  # noqa: E402
+
+
+def _die_with_the_server() -> None:
+    """In the compiling child, before it runs: end it if the server ends (a parent stopped by Ctrl-C)."""
+    import ctypes  # noqa: PLC0415
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def _load_kernels() -> None:
-    """Run one tiny unit of each kind of the quadrotor and corridor studies (the default ``salrl reproduce``)."""
-    from salrl.envs.quadrotor.config import PhysicsWarning  # noqa: PLC0415
-    from salrl.experiments.corridor import DEMO, CorridorStudyConfig, run_corridor_unit  # noqa: PLC0415
-    from salrl.experiments.quadrotor import QuadrotorExperimentConfig, run_quadrotor_unit  # noqa: PLC0415
-    from salrl.experiments.runner import Unit  # noqa: PLC0415
-    from salrl.settings import apply_overrides  # noqa: PLC0415
-
-    seed = np.random.SeedSequence(0)
-    quadrotor = apply_overrides(
-        QuadrotorExperimentConfig(),
-        ["al.iterations=1", "al.train_trajectories=2", "demo.trajectories=231", "baseline.trajectories_per_phase=2"],
-    )
-    config = {"experiment": quadrotor.to_dict(), "base_seed": 0}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PhysicsWarning)
-        for method, demo in (("al", "bad"), ("sal", "bad"), ("rl", "none")):
-            run_quadrotor_unit(Unit(method, demo, 0), config, seed)
-    tiny = ["n_runs=1", "n_episodes=2", "smooth_window=1", "al.iterations=1", "compare_runs=1"]
-    corridor = apply_overrides(CorridorStudyConfig(), tiny)
-    for method in ("q-learning-1", "al", "irl", "al-compare"):
-        run_corridor_unit(Unit(method, DEMO, 0), {"study": corridor.to_dict()}, seed)
+    """Load the kernels of the quadrotor and corridor studies (the default ``salrl reproduce``). On the first run
+    after installing, the corridor's compile in a child process while this one compiles the quadrotor's."""
+    aside = None
+    if not warmup.corridor_kernels_cached():
+        command = [sys.executable, "-m", "salrl.experiments.warmup", "corridor"]
+        aside = subprocess.Popen(command, stdin=subprocess.DEVNULL, preexec_fn=_die_with_the_server)  # noqa: PLW1509
+    try:
+        warmup.warm_quadrotor()
+    finally:
+        if aside is not None:
+            aside.wait()
+    warmup.warm_corridor()  # from the cache the child has just filled
 
 
 try:
