@@ -118,7 +118,9 @@ class DrawingBlock:
 
 
 def _prepare_helper() -> None:
-    import salrl.reporting.studies  # noqa: F401, PLC0415  (every figure's code, matplotlib with it)
+    # The quadrotor's figure code and matplotlib: the helper takes the queue from its front, where the first
+    # study's figures are; an item of another study imports its own module when it is unpickled.
+    import salrl.reporting.figures  # noqa: F401, PLC0415
 
 
 _BLOCKS: list[DrawingBlock | None] = []
