@@ -153,3 +153,24 @@ def test_final_values_and_values_at_samples(table):
     assert np.all(np.isnan(at3))
     with pytest.raises(LookupError):
         final_values(table, "nope", "bad", "performance")
+
+
+def test_bootstrap_means_sum_the_seeds_in_their_order_not_the_blas_order():
+    # A resample's mean is Σ_j c_j·x_j / Σ_j c_j, summed seed by seed: with x = (1e16, 1, −1e16) a resample that
+    # draws each seed once gives (1e16 + 1) − 1e16 = 0 in that order, where another order (a BLAS's, which follows
+    # the CPU) could give 1. The same order on every machine is what makes an interval's bits machine-independent.
+    from salrl.reporting.stats import _resample_means  # noqa: PLC0415
+
+    values = np.array([[1e16], [1.0], [-1e16]])
+    rng = np.random.default_rng(3)
+    counts = np.random.default_rng(3).multinomial(3, np.full(3, 1 / 3), size=400).astype(float)
+    means = _resample_means(values, rng, 400)[:, 0]
+    expected = []
+    for c in counts:
+        total = 0.0
+        for j in range(3):
+            total += c[j] * values[j, 0]
+        expected.append(total / c.sum())
+    assert np.array_equal(means, np.array(expected))
+    once_each = np.all(counts == 1.0, axis=1)
+    assert once_each.any() and np.all(means[once_each] == 0.0)

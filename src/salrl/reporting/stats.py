@@ -93,8 +93,16 @@ def _resample_means(values: np.ndarray, rng: np.random.Generator, n_resamples: i
     counts = rng.multinomial(n, np.full(n, 1.0 / n), size=n_resamples).astype(float)
     present = ~np.isnan(values)
     filled = np.where(present, values, 0.0)
+    # Σ_j counts[:, j]·x_j one seed at a time, in seed order, rather than a matrix product: the BLAS sums in an
+    # order that follows the CPU, so an interval (and a verdict at its edge) could differ between machines in
+    # its last bits. Element-wise products and sums are rounded the same everywhere.
+    total = np.zeros((n_resamples, values.shape[1]))
+    weight = np.zeros_like(total)
+    for j in range(n):
+        total += counts[:, j, None] * filled[j]
+        weight += counts[:, j, None] * present[j]
     with np.errstate(invalid="ignore", divide="ignore"):
-        return (counts @ filled) / (counts @ present.astype(float))
+        return total / weight
 
 
 def _as_2d(values: np.ndarray | list[float]) -> tuple[np.ndarray, bool]:
