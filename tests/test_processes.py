@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -34,10 +35,14 @@ def test_the_worker_image_loads_its_kernels_without_error():
     # The server swallows an error of the image's tiny units (a worker then loads its kernels itself), so a
     # renamed setting or a changed unit signature would only show as slower workers: check it directly, in a
     # process of its own (the image ignores Ctrl-C for the whole process that imports it).
-    code = f"import {WORKER_IMAGE} as image; image._load_kernels(); print('ok')"
+    code = f"import {WORKER_IMAGE} as image; image._load_kernels({{'quadrotor', 'corridor'}}); print('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "ok"
+
+
+def _leave_ctrl_c_alone() -> None:
+    """An initializer that does not touch SIGINT (the default one makes the worker ignore it)."""
 
 
 @pytest.mark.skipif(not LINUX, reason="workers are forked from the fork server on Linux only")
@@ -45,7 +50,7 @@ def test_a_forked_worker_has_the_parents_environment_and_folder_of_now_and_ignor
     start_worker_image()  # the server's own environment and folder are those of this moment
     monkeypatch.setenv("SALRL_TEST_VARIABLE", "set after the server started")
     monkeypatch.chdir(tmp_path)
-    pool = spawn_pool(1)
+    pool = spawn_pool(1, initializer=_leave_ctrl_c_alone)  # Ctrl-C ignored by the image itself, from the fork
     try:
         variable, cwd, ignores, _ = pool.submit(_worker_view, "SALRL_TEST_VARIABLE").result(timeout=120)
     finally:
@@ -61,9 +66,12 @@ def test_a_stopped_image_is_started_again_by_the_next_pool():
     from multiprocessing import forkserver  # noqa: PLC0415
 
     pool = spawn_pool(1)
-    first = pool.submit(os.getpid).result(timeout=120)
-    pool.shutdown(wait=True)
+    assert pool.submit(_square, 6).result(timeout=120) == 36
     server = forkserver._forkserver._forkserver_pid  # type: ignore[attr-defined]
+    stop_worker_image()  # its worker still lives: the server must stay, or the pool would break
+    assert forkserver._forkserver._forkserver_pid == server  # type: ignore[attr-defined]
+    assert pool.submit(_square, 5).result(timeout=120) == 25
+    pool.shutdown(wait=True)
     stop_worker_image()
     assert forkserver._forkserver._forkserver_pid is None  # type: ignore[attr-defined]
     with pytest.raises(ChildProcessError):
@@ -71,7 +79,7 @@ def test_a_stopped_image_is_started_again_by_the_next_pool():
     pool = spawn_pool(1)
     try:
         assert pool.submit(_square, 7).result(timeout=120) == 49
-        assert pool.submit(os.getpid).result(timeout=120) != first
+        assert forkserver._forkserver._forkserver_pid not in (None, server)  # type: ignore[attr-defined]
     finally:
         pool.shutdown(wait=True)
 
@@ -100,9 +108,14 @@ def test_map_on_workers_keeps_the_order_of_its_items_on_the_warm_pool():
 
 
 def test_map_on_workers_raises_the_failure_and_stops_the_pool():
+    from salrl.experiments import runner  # noqa: PLC0415
+
     with warm_workers(2):
+        assert map_on_workers(_square, [1, 2]) == [1, 4]
+        processes = list(runner._WARM[-1].pool._processes.values())
         with pytest.raises(ValueError, match="three"):
             map_on_workers(_fail_on_three, list(range(6)))
+        assert runner._WARM[-1].pool is None and not any(p.is_alive() for p in processes)
         assert map_on_workers(_square, [2, 3]) == [4, 9]  # a new pool for what comes next
 
 
@@ -113,3 +126,45 @@ def test_the_warm_up_knows_whether_the_corridor_kernels_are_cached(tmp_path):
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
+
+
+@pytest.mark.slow
+def test_the_warm_up_finds_the_corridor_kernels_it_has_compiled(tmp_path):
+    code = (
+        "from salrl.experiments.warmup import corridor_kernels_cached as c, warm_corridor as w; "
+        "print(c()); w(); print(c())"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not LINUX, reason="the fork server exists on Linux only")
+@pytest.mark.parametrize("delay", [0.3, 1.0])
+def test_a_ctrl_c_while_the_workers_image_loads_stops_the_command_in_one_line(tmp_path, delay):
+    """Early (the server still importing) or late (its tiny units running): exit 130, one line, no traceback of
+    the server's, no process left behind, and soon (the wait for the image is not held back)."""
+    from tests.cli._sandbox import ENV  # noqa: PLC0415
+    from tests.cli.test_lifecycle import _group_gone  # noqa: PLC0415
+
+    argv = [sys.executable, "-m", "salrl.cli", "reproduce", "quadrotor", "--quick", "--workers", "2", "--quiet",
+            "--out", str(tmp_path / "out")]  # fmt: skip
+    # A test run in the background inherits SIGINT as ignored: give the command the default, as a terminal would.
+    default_ctrl_c = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
+    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, preexec_fn=default_ctrl_c)  # fmt: skip
+    # Once the command has checked its options (it then starts the image), whatever the machine's speed.
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "out").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(delay)
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    took = time.monotonic() - sent
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "EOFError" not in err and "unexpected" not in err, err
+    assert _group_gone(proc.pid), "a process of the command outlived it"
+    assert took < 10, f"the Ctrl-C took {took:.1f} s to stop the command"

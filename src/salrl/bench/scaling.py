@@ -318,35 +318,45 @@ def _workers_sweep(sizes: ScalingSizes, say: _Say) -> dict[str, Any]:
 
 
 _CEILING_CODE = """
-import json, sys, time
+import json, signal, sys, time
 import numpy as np
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # the benchmark alone handles Ctrl-C (it ends this process)
 from salrl.bench.scaling import _sal_unit
 overrides, n = json.loads(sys.argv[1]), int(sys.argv[2])
 _sal_unit(overrides, np.random.SeedSequence(0))  # kernels loaded before the clock starts
-t0 = time.process_time()
+t0 = time.perf_counter()
 for k in range(n):
     _sal_unit(overrides, np.random.SeedSequence([1, k]))
-print(time.process_time() - t0)
+print(time.perf_counter() - t0)
 """
 
 
 def _machine_ceiling(overrides: Mapping[str, Any], n_units: int) -> dict[str, Any]:
-    """What two free cores give with no pool at all: the same units in two independent processes at once, against
-    one such process alone. A 2-worker pool cannot beat this; on a virtual machine whose two CPUs slow each
-    other down (shared caches, a host's sibling threads) it is well below 2."""
+    """What two free cores give with no pool at all: half the units in each of two independent processes at once,
+    against one such process alone, in wall time from each one's first unit (start-up and imports left out).
+    A 2-worker pool, which adds dispatch and the parent's writes, should not be expected to do better; on a
+    virtual machine whose two CPUs slow each other down (shared caches, a host's sibling threads) this is
+    below 2. One sample each: read it as a rough bound."""
     import subprocess  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
     half = max(1, n_units // 2)
     argv = [sys.executable, "-c", _CEILING_CODE, json.dumps(dict(overrides)), str(half)]
 
-    def cpu_seconds(procs: list[subprocess.Popen[str]]) -> list[float]:
-        return [float(proc.communicate()[0].strip().splitlines()[-1]) for proc in procs]
+    def run(copies: int) -> list[float]:
+        procs = [subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) for _ in range(copies)]
+        try:
+            return [float(proc.communicate()[0].strip().splitlines()[-1]) for proc in procs]
+        finally:
+            for proc in procs:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
 
-    (alone,) = cpu_seconds([subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)])
-    together = cpu_seconds([subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) for _ in range(2)])
-    # Throughput of the pair over one alone; each process's own CPU time, so start-up and imports do not count.
-    return {"alone_s": alone, "together_s": together, "speedup": sum(alone / t for t in together)}
+    (alone,) = run(1)
+    together = run(2)
+    # Two processes do 2 × half units in the time of the slower one; one alone does half in `alone`.
+    return {"alone_s": alone, "together_s": together, "speedup": 2 * alone / max(together)}
 
 
 def _image_start() -> float:
@@ -355,7 +365,7 @@ def _image_start() -> float:
     if not uses_worker_image():
         return 0.0
     t0 = time.perf_counter()
-    start_worker_image()
+    start_worker_image(("quadrotor",))  # as salrl reproduce asks for it
     pool = spawn_pool(1)
     try:
         pool.submit(_noop, 0).result()

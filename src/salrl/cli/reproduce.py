@@ -249,14 +249,15 @@ def register(app: typer.Typer) -> None:
             return options
 
         options = run_guarded(prepare)
-        if options.workers > 1 and options.backend == "local":
-            from salrl.processes import start_worker_image  # noqa: PLC0415
-
-            # Only now that the options hold: a refused command starts no process. The workers' image is then
-            # imported in the background while this process takes its folder and looks for finished units.
-            start_worker_image()
 
         def go() -> Any:
+            if options.workers > 1 and options.backend == "local":
+                from salrl.processes import start_worker_image  # noqa: PLC0415
+
+                # Only once the options hold (a command refused for them starts no process): the workers' image
+                # loads in the background while this process takes its folder and looks for finished units.
+                # Refused after this (a folder another run holds, say), the command ends the image at exit.
+                start_worker_image(options.studies)
             with OutputFolder(out):
                 flat = any((out / name).exists() for name in FLAT_LAYOUT_MARKERS)
                 if force and not flat:

@@ -5,13 +5,14 @@ a worker (:mod:`salrl._worker_image`).
 Nothing they compute is kept; their budgets are the smallest that run every code path of a unit (one iteration,
 a few trajectories), and they draw from a generator of their own, never from a run's stream.
 
-``python -m salrl.experiments.warmup corridor`` compiles the corridor's kernels in a process of its own: the
-image starts it when those kernels are not in numba's cache yet, so that they compile while the image compiles
-the quadrotor's, each on its own core, instead of one after the other.
+``python -m salrl.experiments.warmup corridor PARENT_PID`` compiles the corridor's kernels in a process of its
+own, which ends with its parent: the image starts it when those kernels are not in numba's cache yet, so that
+they compile while the image compiles the quadrotor's, each on its own core, instead of one after the other.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import warnings
 from typing import Any
@@ -68,7 +69,21 @@ def corridor_kernels_cached() -> bool:
         return True
 
 
+def _end_with(parent: int) -> None:
+    """End this process when ``parent`` ends (Linux): a run interrupted while this compiles does not leave it
+    behind. Checked once more after asking, for a parent gone in between."""
+    import ctypes  # noqa: PLC0415
+    import os  # noqa: PLC0415
+    import signal  # noqa: PLC0415
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        sys.exit(0)
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] != ["corridor"]:
-        sys.exit("usage: python -m salrl.experiments.warmup corridor")
+    if len(sys.argv) != 3 or sys.argv[1] != "corridor" or not sys.argv[2].isdigit():
+        sys.exit("usage: python -m salrl.experiments.warmup corridor PARENT_PID")
+    _end_with(int(sys.argv[2]))
     warm_corridor()
