@@ -142,23 +142,25 @@ def test_the_warm_up_finds_the_corridor_kernels_it_has_compiled(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.skipif(not LINUX, reason="the fork server exists on Linux only")
-@pytest.mark.parametrize("delay", [0.3, 1.0])
-def test_a_ctrl_c_while_the_workers_image_loads_stops_the_command_in_one_line(tmp_path, delay):
-    """Early (the server still importing) or late (its tiny units running): exit 130, one line, no traceback of
-    the server's, no process left behind, and soon (the wait for the image is not held back)."""
+@pytest.mark.parametrize("delay", [0.0, 1.0])
+def test_a_ctrl_c_while_the_workers_image_loads_stops_the_command_at_once_in_one_line(tmp_path, delay):
+    """Early (the server still importing salrl, before its image sets Ctrl-C aside) or late (compiling its kernels:
+    an empty compile cache makes that last seconds): exit 130, one line, no traceback of the server's, no process
+    left behind, and at once (the wait for the image is not held back)."""
     from tests.cli._sandbox import ENV  # noqa: PLC0415
     from tests.cli.test_lifecycle import _group_gone  # noqa: PLC0415
 
     argv = [sys.executable, "-m", "salrl.cli", "reproduce", "quadrotor", "--quick", "--workers", "2", "--quiet",
             "--out", str(tmp_path / "out")]  # fmt: skip
+    env = {**ENV, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     # A test run in the background inherits SIGINT as ignored: give the command the default, as a terminal would.
     default_ctrl_c = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
-    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, preexec_fn=default_ctrl_c)  # fmt: skip
-    # Once the command has checked its options (it then starts the image), whatever the machine's speed.
+    # The command starts the image just before it takes its folder, whatever the machine's speed.
     deadline = time.monotonic() + 60
     while not (tmp_path / "out").exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
+        time.sleep(0.005)
     time.sleep(delay)
     sent = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
@@ -167,4 +169,4 @@ def test_a_ctrl_c_while_the_workers_image_loads_stops_the_command_in_one_line(tm
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "EOFError" not in err and "unexpected" not in err, err
     assert _group_gone(proc.pid), "a process of the command outlived it"
-    assert took < 10, f"the Ctrl-C took {took:.1f} s to stop the command"
+    assert took < 3, f"the Ctrl-C took {took:.1f} s to stop the command"
