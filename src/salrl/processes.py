@@ -4,10 +4,10 @@ A ``salrl`` command handles Ctrl-C in its parent process alone: it stops its wor
 was kept. Three things make that hold wherever the Ctrl-C lands:
 
 - :func:`spawn_pool` starts workers that never inherit the parent's state (its threads' locks in whatever
-  state they were in): on Linux each is forked from a fork server, a clean single-threaded process started for
-  the purpose, which has imported :mod:`salrl._worker_image` (the modules and the compiled kernels a worker
+  state they were in): on Linux each is forked from a fork server, a process started for the purpose with
+  SIGINT blocked, which has imported :mod:`salrl._worker_image` (the modules and the compiled kernels a worker
   needs) and ignores SIGINT; elsewhere each is a fresh ``spawn`` interpreter that ignores SIGINT from its
-  initializer on;
+  initializer on. A pool waits for the fork server's image with Ctrl-C free, before it starts its workers;
 - :func:`interrupts_deferred` holds a Ctrl-C that lands while a pool is starting its workers until they are
   all registered with the pool, so that :func:`stop_pool` reaches every one of them (interrupted half-way
   through handing a new worker its start-up data, the parent would leave that worker to die of an EOFError);
