@@ -97,10 +97,14 @@ def _resample_means(values: np.ndarray, rng: np.random.Generator, n_resamples: i
     # order that follows the CPU, so an interval (and a verdict at its edge) could differ between machines in
     # its last bits. Element-wise products and sums are rounded the same everywhere.
     total = np.zeros((n_resamples, values.shape[1]))
+    term = np.empty_like(total)
+    for j in range(n):
+        total += np.multiply(counts[:, j, None], filled[j], out=term)
+    if present.all():  # every weight is Σ_j c_j = n, exactly (small integers)
+        return total / n
     weight = np.zeros_like(total)
     for j in range(n):
-        total += counts[:, j, None] * filled[j]
-        weight += counts[:, j, None] * present[j]
+        weight += np.multiply(counts[:, j, None], present[j], out=term)
     with np.errstate(invalid="ignore", divide="ignore"):
         return total / weight
 
