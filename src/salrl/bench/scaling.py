@@ -20,7 +20,7 @@ inflates it little):
 * ``workers``: a fixed set of units through the study's runner (:func:`salrl.experiments.runner.run_units`),
   wall time: 1 worker (in process) and 2 (the local process pool, start-up included, its fork server's image
   too; the target is ≥ 1.8 × the throughput of one), 2 again with the image ready (as ``salrl reproduce``
-  finds it, having started it while checking its options), and the CPU time of the parent and its workers
+  finds it, having started it before looking for finished units), and the CPU time of the parent and its workers
   together, which says what the pool adds in work when other load leaves no core free; on a Dask
   ``LocalCluster`` (when ``dask.distributed`` is installed) with 1..N workers, warmed up first so that worker
   start-up is measured apart;

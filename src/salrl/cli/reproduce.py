@@ -251,14 +251,15 @@ def register(app: typer.Typer) -> None:
         options = run_guarded(prepare)
 
         def go() -> Any:
-            if options.workers > 1 and options.backend == "local":
-                from salrl.processes import start_worker_image  # noqa: PLC0415
-
-                # Only once the options hold (a command refused for them starts no process): the workers' image
-                # loads in the background while this process takes its folder and looks for finished units.
-                # Refused after this (a folder another run holds, say), the command ends the image at exit.
-                start_worker_image(options.studies)
             with OutputFolder(out):
+                if options.workers > 1 and options.backend == "local":
+                    from salrl.processes import start_worker_image  # noqa: PLC0415
+
+                    # Only once the options hold and the folder is this run's (a command refused for either
+                    # starts no process): the workers' image loads in the background while this process looks
+                    # for finished units. Refused after this (a results folder of the old layout, say), the
+                    # command ends the image at exit.
+                    start_worker_image(options.studies)
                 flat = any((out / name).exists() for name in FLAT_LAYOUT_MARKERS)
                 if force and not flat:
                     _discard_reports(out, options.studies)
