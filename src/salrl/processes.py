@@ -84,11 +84,16 @@ def _context(image: bool = True) -> multiprocessing.context.BaseContext:
     if not (image and sys.platform.startswith("linux")):
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
-    from multiprocessing import forkserver  # noqa: PLC0415
-
-    if getattr(forkserver._forkserver, "_forkserver_pid", None) is None:  # the preload only counts before it starts
+    if _server_pid() is None:  # the preload only counts before the server starts
         context.set_forkserver_preload([WORKER_IMAGE])
     return context
+
+
+def _server_pid() -> int | None:
+    """The running fork server's pid (None: not started, or stopped)."""
+    from multiprocessing import forkserver  # noqa: PLC0415
+
+    return getattr(forkserver._forkserver, "_forkserver_pid", None)
 
 
 def uses_worker_image() -> bool:
@@ -102,8 +107,6 @@ load (comma-separated; :mod:`salrl._worker_image`)."""
 
 _IMAGE_POOLS: weakref.WeakSet[ProcessPoolExecutor] = weakref.WeakSet()
 """Every pool whose workers were forked from the current fork server (see :func:`stop_worker_image`)."""
-
-_AT_EXIT: list[bool] = []
 
 
 def start_worker_image(warm: Sequence[str] = ()) -> None:
@@ -119,7 +122,7 @@ def start_worker_image(warm: Sequence[str] = ()) -> None:
         return
     from multiprocessing import forkserver  # noqa: PLC0415
 
-    if getattr(forkserver._forkserver, "_forkserver_pid", None) is None:
+    if _server_pid() is None:
         previous_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         previous_warm = os.environ.get(WARM_VARIABLE)
         os.environ[WARM_VARIABLE] = ",".join(warm)  # the server's environment is this one, as it starts
@@ -131,13 +134,12 @@ def start_worker_image(warm: Sequence[str] = ()) -> None:
             else:
                 os.environ[WARM_VARIABLE] = previous_warm
             signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
-    if not _AT_EXIT:
-        atexit.register(stop_worker_image)
-        _AT_EXIT.append(True)
+    atexit.unregister(stop_worker_image)  # registered once, however often this is called
+    atexit.register(stop_worker_image)
 
 
 def _probe() -> None:
-    """What the first process forked from a new image runs: nothing (see :func:`_await_image`)."""
+    """What the probe of :func:`_await_image` runs: nothing."""
 
 
 def _await_image(context: multiprocessing.context.BaseContext) -> None:
@@ -158,7 +160,7 @@ def stop_worker_image() -> None:
     after it has finished importing its image."""
     from multiprocessing import forkserver  # noqa: PLC0415
 
-    pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    pid = _server_pid()
     if pid is None:
         return
     for pool in list(_IMAGE_POOLS):
@@ -202,7 +204,8 @@ def spawn_pool(
     parent still stops every worker and says what was kept.
     """
     context = _context(image)
-    if context.get_start_method() == "forkserver":
+    forked = context.get_start_method() == "forkserver"
+    if forked:
         start_worker_image()
         _await_image(context)
     pool = ProcessPoolExecutor(
@@ -211,7 +214,7 @@ def spawn_pool(
         initializer=_start_worker,
         initargs=(dict(os.environ), initializer),
     )
-    if context.get_start_method() == "forkserver":
+    if forked:
         _IMAGE_POOLS.add(pool)
     return pool
 
